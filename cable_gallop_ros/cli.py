@@ -1,0 +1,499 @@
+"""The ``cable-gallop`` command: precompute, margin, sweep, calibrate.
+
+Every subcommand prints a human-readable report, or one JSON object with
+``--json`` (field names in the README). User mistakes print one line
+``cable-gallop: error: ...`` on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .config import ConfigError, aero_to_yaml_dict, load_cable
+from .margin import MarginEvaluator
+from .mechanics.aero import (
+    horizontal_wind_local,
+    linear_damping_matrix,
+    wind_angles,
+)
+from .mechanics.calibration import (
+    COEFFICIENT_NAMES,
+    CalibrationError,
+    OnsetTarget,
+    calibrate,
+    linear_coefficient_table,
+)
+from .mechanics.catenary import CableGeometryError
+from .mechanics.galerkin import parse_mode_labels
+from .mechanics.stability import StabilityProblem
+from .model_file import (
+    ModelFileError,
+    PrecomputedModel,
+    build_model,
+    galerkin_for,
+    load_model,
+    save_model,
+    solve_cable,
+)
+
+USER_ERRORS = (ConfigError, ModelFileError, CalibrationError, CableGeometryError, ValueError)
+
+
+class UserError(Exception):
+    """A mistake in the command line; printed as one line."""
+
+
+# ---------------------------------------------------------------------------
+# Small helpers
+
+
+def _json_number(value: float):
+    """JSON has no inf/nan: inf becomes "inf", nan becomes null."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def _emit_json(obj: dict) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+def _theta_of(args: argparse.Namespace, chord_bearing: float) -> float:
+    """Paper theta [rad] from --theta or --direction (meteorological, from)."""
+    if args.theta is not None and args.direction is not None:
+        raise UserError("give either --direction or --theta, not both")
+    if args.theta is None and args.direction is None:
+        raise UserError("give the wind direction with --direction DEG (or --theta DEG)")
+    value = args.theta if args.theta is not None else args.direction
+    name = "--theta" if args.theta is not None else "--direction"
+    if not math.isfinite(value) or not -360.0 <= value <= 360.0:
+        raise UserError(f"{name} must be a finite angle in degrees within [-360, 360]")
+    if args.theta is not None:
+        return math.radians(value) % (2 * math.pi)
+    return (math.radians(value) - chord_bearing + math.pi / 2) % (2 * math.pi)
+
+
+def _add_direction_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--direction",
+        type=float,
+        help="meteorological wind direction [deg]: blowing from, clockwise from true north",
+    )
+    parser.add_argument(
+        "--theta", type=float, help="the paper's wind angle theta [deg] (instead of --direction)"
+    )
+
+
+def _progress_printer(label: str):
+    """Progress on stderr for long builds (only on a terminal)."""
+    if not sys.stderr.isatty():
+        return None
+    last = [0.0]
+
+    def report(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done == total or now - last[0] > 0.2:
+            last[0] = now
+            end = "\n" if done == total else ""
+            print(f"\r{label}: {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+    return report
+
+
+# ---------------------------------------------------------------------------
+# precompute
+
+
+def cmd_precompute(args: argparse.Namespace) -> int:
+    config = load_cable(args.cable)
+    modes = parse_mode_labels(args.modes) if args.modes else None
+    started = time.perf_counter()
+    model = build_model(config, modes, progress=_progress_printer("direction table"))
+    elapsed = time.perf_counter() - started
+    save_model(model, args.output)
+    summary = precompute_summary(model, config.scruton_number)
+    summary["model_file"] = str(args.output)
+    summary["elapsed_s"] = elapsed
+    if args.json:
+        _emit_json(summary)
+        return 0
+    st = summary["static"]
+    print(f"cable {model.cable_name}  model {model.model_id}  -> {args.output}")
+    print(f"  H = {st['H'] / 1e3:.2f} kN   c = {st['c']:.5f}   sag = {st['sag']:.3f} m   "
+          f"gamma = {st['gamma']:.5f}")
+    print(f"  tau in [{st['tau_min']:.4e}, {st['tau_max']:.4e}]   "
+          f"kappa in [{st['kappa_min']:.4f}, {st['kappa_max']:.4f}]")
+    print(f"  omega0 = sqrt(EA/m)/l = {st['reference_frequency']:.4f} rad/s   "
+          f"Scruton number = {summary['scruton_number']:.2f}")
+    print("  nondimensional frequencies: " + "  ".join(
+        f"{k} {v:.4f}" for k, v in summary["frequencies"].items()))
+    dp = model.design_point
+    print(f"  design wind theta = {dp['theta_deg']:.2f} deg: alpha = {dp['alpha_deg']:.2f} deg, "
+          f"beta = {dp['beta_deg']:.2f} deg")
+    if not dp["assessed"]:
+        print("  design wind outside the aerodynamic data's validity: no critical speeds")
+    else:
+        print("  critical reference speed V_cr [m/s]:")
+        for case in summary["critical_speeds"]:
+            v = case["V_cr"]
+            text = "none below limit" if v == "inf" else f"{v:7.3f}"
+            print(f"    {'+'.join(case['modes']):<16} {text}")
+    table = summary["direction_table"]
+    print(f"  direction table: {table['nodes']} directions at {table['step_deg']:g} deg, "
+          f"{table['assessed']} assessed; least V_cr {table['least_V_cr']:.3f} m/s at "
+          f"{table['least_V_cr_direction_deg']:.1f} deg (from)")
+    print(f"  precompute took {elapsed:.2f} s")
+    return 0
+
+
+def precompute_summary(model: PrecomputedModel, scruton: float | None = None) -> dict:
+    """The precompute report as a JSON-ready dict (documented in the README)."""
+    table = model.table
+    assessed = np.flatnonzero(table.assessed)
+    finite = [k for k in assessed if math.isfinite(table.critical_speed[k])]
+    least = min(finite, key=lambda k: table.critical_speed[k]) if finite else None
+    bearing_deg = math.degrees(model.chord_bearing)
+    frequencies = {
+        label: model.modes[label]["frequency"]
+        for label in sorted(k for k in model.modes if k != "nodes")
+    }
+    return {
+        "model_id": model.model_id,
+        "cable": model.cable_name,
+        "static": model.static,
+        "frequencies": frequencies,
+        "scruton_number": scruton,
+        "design_point": {k: v for k, v in model.design_point.items() if k != "cases"},
+        "critical_speeds": model.design_point["cases"],
+        "model_modes": list(model.galerkin.labels),
+        "direction_table": {
+            "step_deg": math.degrees(table.step),
+            "nodes": len(table.status),
+            "assessed": int(len(assessed)),
+            "least_V_cr": _json_number(table.critical_speed[least]) if least is not None
+            else None,
+            "least_V_cr_direction_deg": (
+                (math.degrees(table.theta[least]) + bearing_deg - 90.0) % 360.0
+                if least is not None else None
+            ),
+        },
+    }
+
+
+# ---------------------------------------------------------------------------
+# margin
+
+
+def cmd_margin(args: argparse.Namespace) -> int:
+    model = load_model(args.model)
+    if not math.isfinite(args.speed) or args.speed < 0.0:
+        raise UserError(f"--speed must be a finite wind speed >= 0 m/s, got {args.speed}")
+    theta = _theta_of(args, model.chord_bearing)
+    result = MarginEvaluator(model).evaluate(theta, args.speed)
+    out = {
+        "model_id": model.model_id,
+        "speed": args.speed,
+        "wind_speed_at_cable": args.speed * model.speed_factor,
+        "theta_deg": math.degrees(result.theta),
+        "direction_deg": (math.degrees(result.theta) + math.degrees(model.chord_bearing)
+                          - 90.0) % 360.0,
+        "alpha_deg": math.degrees(result.alpha),
+        "beta_deg": math.degrees(result.beta),
+        "V_cr": _json_number(result.critical_speed),
+        "margin": _json_number(result.margin),
+        "utilization": _json_number(result.utilization),
+        "damping_ratio": _json_number(result.damping_ratio),
+        "assessed": result.assessed,
+        "reason": result.reason,
+    }
+    if args.json:
+        _emit_json(out)
+        return 0
+    print(f"{model.cable_name} ({model.model_id}): V = {args.speed:g} m/s "
+          f"(U = {out['wind_speed_at_cable']:.3f} m/s at the cable), "
+          f"wind from {out['direction_deg']:.2f} deg, theta = {out['theta_deg']:.2f} deg")
+    print(f"  alpha = {out['alpha_deg']:.3f} deg   beta = {out['beta_deg']:.3f} deg")
+    if not result.assessed:
+        print(f"  {result.reason}")
+        return 0
+    damping = ("unknown above the damping table" if math.isnan(result.damping_ratio)
+               else f"{result.damping_ratio * 100:.4f} %")
+    print(f"  V_cr = {result.critical_speed:.3f} m/s   margin = {result.margin:.3f} m/s   "
+          f"utilization = {result.utilization:.4f}   least damping ratio = {damping}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# sweep
+
+
+def _parse_speeds(text: str) -> np.ndarray:
+    try:
+        start, stop, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise UserError(f"--speeds must be START:STOP:STEP in m/s, got {text!r}") from None
+    if not all(math.isfinite(x) for x in (start, stop, step)):
+        raise UserError("--speeds must hold finite numbers")
+    if start < 0.0 or stop < start or step <= 0.0:
+        raise UserError("--speeds needs 0 <= START <= STOP and STEP > 0")
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if count > 100000:
+        raise UserError(f"--speeds gives {count} speeds; at most 100000")
+    return start + step * np.arange(count)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    model = load_model(args.model)
+    theta = _theta_of(args, model.chord_bearing)
+    speeds = _parse_speeds(args.speeds)
+    galerkin = model.galerkin
+    if args.modes:
+        galerkin = galerkin.subset(parse_mode_labels(args.modes))
+    alpha, beta = wind_angles(horizontal_wind_local(theta, model.inclination))
+    if not model.aero.is_valid(beta):
+        raise UserError(
+            f"wind at theta = {math.degrees(theta):.2f} deg has beta = "
+            f"{math.degrees(beta):.2f} deg, outside the aerodynamic data's validity range "
+            f"[{math.degrees(model.aero.valid_beta[0]):.2f}, "
+            f"{math.degrees(model.aero.valid_beta[1]):.2f}] deg: not assessed"
+        )
+    problem = StabilityProblem(
+        galerkin, linear_damping_matrix(alpha, beta, model.aero), beta, model.speed_factor
+    )
+    values = problem.eigenvalues(speeds)
+    order = np.argsort(-values.real, axis=1, kind="stable")
+    values = np.take_along_axis(values, order, axis=1)
+    point = problem.critical_point(model.table.max_speed)
+    out = {
+        "model_id": model.model_id,
+        "modes": list(galerkin.labels),
+        "theta_deg": math.degrees(theta),
+        "alpha_deg": math.degrees(float(alpha)),
+        "beta_deg": math.degrees(float(beta)),
+        "speeds": speeds.tolist(),
+        "real_parts": values.real.tolist(),
+        "imag_parts": values.imag.tolist(),
+        "V_cr": None if point is None else point.speed,
+    }
+    if args.json:
+        _emit_json(out)
+        return 0
+    print(f"{model.cable_name}: modes {'+'.join(galerkin.labels)}, theta = "
+          f"{out['theta_deg']:.2f} deg (alpha {out['alpha_deg']:.2f}, beta "
+          f"{out['beta_deg']:.2f} deg)")
+    print("  real parts of the eigenvalues (nondimensional time), largest first; "
+          "complex pairs once")
+    for v, row in zip(speeds, values):
+        shown = [lam.real for lam in row if lam.imag >= 0.0]
+        print(f"  V = {v:8.3f} m/s  " + "  ".join(f"{x: .4e}" for x in shown))
+    text = "none below the search limit" if point is None else f"{point.speed:.4f} m/s"
+    print(f"  V_cr = {text}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# calibrate
+
+
+def _parse_assignments(items: list[str], what: str) -> dict[str, float]:
+    values = {}
+    for item in items:
+        name, sep, number = item.partition("=")
+        if not sep:
+            raise UserError(f"{what} expects NAME=VALUE, got {item!r}")
+        try:
+            values[name.strip()] = float(number)
+        except ValueError:
+            raise UserError(f"{what} {item!r}: {number!r} is not a number") from None
+    return values
+
+
+def _parse_targets(items: list[str]) -> list[OnsetTarget]:
+    targets = []
+    for item in items:
+        modes, sep, speed = item.partition("=")
+        if not sep:
+            raise UserError(f"--target expects MODES=SPEED such as v1+w2=15.7, got {item!r}")
+        try:
+            value = float(speed)
+        except ValueError:
+            raise UserError(f"--target {item!r}: {speed!r} is not a speed in m/s") from None
+        if not math.isfinite(value) or value <= 0.0:
+            raise UserError(f"--target {item!r}: the onset speed must be positive")
+        targets.append(OnsetTarget(tuple(parse_mode_labels(modes.replace("+", ","))), value))
+    return targets
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    config = load_cable(args.cable, with_aero=False)
+    theta = _theta_of(args, config.chord_bearing)
+    alpha, beta = wind_angles(horizontal_wind_local(theta, config.cable.chord_inclination))
+    alpha, beta = float(alpha), float(beta)
+    fixed = _parse_assignments(args.fix or [], "--fix")
+    unknowns = [x.strip() for x in args.solve.split(",") if x.strip()]
+    for name in list(fixed) + unknowns:
+        if name not in COEFFICIENT_NAMES:
+            raise UserError(f"unknown coefficient {name!r}; use {', '.join(COEFFICIENT_NAMES)}")
+    # Slopes on the command line are per degree; the solver works per radian.
+    fixed = {k: (v * 180.0 / math.pi if k.endswith("_slope") else v) for k, v in fixed.items()}
+    targets = _parse_targets(args.target or [])
+    labels = sorted({label for t in targets for label in t.modes})
+    _, in_plane, out_of_plane = solve_cable(config, labels)
+    galerkin = galerkin_for(config, in_plane, out_of_plane, labels)
+    result = calibrate(galerkin, alpha, beta, config.speed_factor, fixed, unknowns, targets,
+                       config.settings.max_speed)
+    per_degree = {
+        k: (v * math.pi / 180.0 if k.endswith("_slope") else v) for k, v in result.values.items()
+    }
+    provenance = {
+        "method": "calibrated with `cable-gallop calibrate`: the unknown coefficients were "
+        "solved so that each target mode set has its Hopf onset at its target speed",
+        "cable": config.name,
+        "theta_deg": math.degrees(theta),
+        "alpha_deg": math.degrees(alpha),
+        "calibration_beta_deg": math.degrees(beta),
+        "fixed": {k: per_degree[k] for k in fixed},
+        "solved": {k: per_degree[k] for k in unknowns},
+        "slopes_unit": "per degree of yaw",
+        "targets": [{"modes": list(t.modes), "V_cr": t.speed} for t in targets],
+        "achieved": [{"modes": list(t.modes), "V_cr": v} for t, v in
+                     zip(targets, result.achieved)],
+        "all_roots": [
+            {k: (v * math.pi / 180.0 if k.endswith("_slope") else v) for k, v in sol.items()}
+            for sol in result.solutions
+        ],
+        "root_choice": "least Euclidean norm of the unknowns (slopes per radian)",
+        "validity": f"linear in beta within +/- {args.half_width:g} deg of the calibration "
+        "yaw angle; not to be extrapolated",
+        "note": args.note or "",
+    }
+    table = linear_coefficient_table(
+        args.name or f"{config.name}_calibrated",
+        beta,
+        result.values,
+        math.radians(args.half_width),
+        points=5,
+        provenance=provenance,
+    )
+    if table.drag.min() <= 0.0:
+        raise CalibrationError("the calibrated drag turns negative inside the validity range; "
+                               "narrow --half-width")
+    document = aero_to_yaml_dict(table)
+    if args.output:
+        header = (
+            "# Aerodynamic coefficient set written by `cable-gallop calibrate`; schema in\n"
+            "# config/README.md. Regenerate rather than edit: see provenance.command.\n"
+        )
+        document["provenance"]["command"] = shlex.join(["cable-gallop", *args.argv])
+        Path(args.output).write_text(header + yaml.safe_dump(document, sort_keys=False),
+                                     encoding="utf-8")
+    out = {
+        "theta_deg": math.degrees(theta),
+        "alpha_deg": math.degrees(alpha),
+        "beta_deg": math.degrees(beta),
+        "values": per_degree,
+        "slopes_unit": "per degree",
+        "roots": provenance["all_roots"],
+        "achieved": provenance["achieved"],
+        "output": args.output,
+    }
+    if args.json:
+        _emit_json(out)
+        return 0
+    print(f"calibration at theta = {out['theta_deg']:.2f} deg (alpha {out['alpha_deg']:.3f}, "
+          f"beta {out['beta_deg']:.3f} deg) for {config.name}")
+    for k in COEFFICIENT_NAMES:
+        unit = " /deg" if k.endswith("_slope") else ""
+        tag = "fixed" if k in fixed else ("solved" if k in unknowns else "zero")
+        print(f"  {k:<9} = {per_degree[k]: .6f}{unit}  ({tag})")
+    for item in provenance["achieved"]:
+        print(f"  V_cr {'+'.join(item['modes']):<10} = {item['V_cr']:.4f} m/s")
+    if len(result.solutions) > 1:
+        print(f"  {len(result.solutions)} roots found; the least-norm one was kept "
+              "(all listed in the file's provenance)")
+    if args.output:
+        print(f"  written to {args.output}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# entry point
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cable-gallop",
+        description="Dry-galloping stability of stay cables: precompute models, query margins.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("precompute", help="build the model file of a stay")
+    p.add_argument("cable", help="cable description (YAML)")
+    p.add_argument("-o", "--output", required=True, help="model file to write (JSON)")
+    p.add_argument("--modes", help="mode set, e.g. v1,v2,w1,w2 (default: the cable file's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_precompute)
+
+    p = sub.add_parser("margin", help="stability margin for one wind")
+    p.add_argument("model", help="model file from `precompute`")
+    p.add_argument("--speed", type=float, required=True,
+                   help="reference wind speed V [m/s] (U = k_v V at the cable)")
+    _add_direction_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_margin)
+
+    p = sub.add_parser("sweep", help="eigenvalue real parts against wind speed")
+    p.add_argument("model", help="model file from `precompute`")
+    p.add_argument("--speeds", required=True, help="START:STOP:STEP reference speeds [m/s]")
+    p.add_argument("--modes", help="subset of the model's modes, e.g. v1,w2")
+    _add_direction_options(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("calibrate", help="solve aerodynamic coefficients from onset speeds")
+    p.add_argument("cable", help="cable description (YAML); its aero reference may be absent")
+    _add_direction_options(p)
+    p.add_argument("--fix", action="append", metavar="NAME=VALUE",
+                   help="known coefficient (cd, cl, cd_slope, cl_slope; slopes per degree)")
+    p.add_argument("--solve", required=True, help="unknowns, e.g. cl,cd_slope,cl_slope")
+    p.add_argument("--target", action="append", metavar="MODES=SPEED",
+                   help="observed onset, e.g. v1=16.1 or v1+w2=15.7 (reference speed, m/s)")
+    p.add_argument("--half-width", type=float, default=3.0,
+                   help="validity half-width in yaw around the calibration angle [deg]")
+    p.add_argument("--name", help="name of the coefficient set")
+    p.add_argument("--note", help="free text stored in the provenance")
+    p.add_argument("-o", "--output", help="coefficient file to write (YAML)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_calibrate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    args.argv = argv
+    try:
+        return args.func(args)
+    except (UserError, *USER_ERRORS) as exc:
+        print(f"cable-gallop: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cable-gallop: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

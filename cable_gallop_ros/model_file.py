@@ -1,0 +1,503 @@
+"""Precompute, save, load and validate the model file of one stay.
+
+The model file is JSON (never a pickle): an envelope
+
+    {"format": "cable_gallop_ros.model", "schema_version": 1,
+     "sha256": <hex digest of the canonical payload>, "payload": {...}}
+
+whose payload holds everything the monitor needs: static shape, modes, Galerkin
+matrices, the direction table, the cable's orientation, the coefficient set and
+provenance. The canonical payload text is ``json.dumps(payload, sort_keys=True,
+separators=(",", ":"))``; floats round-trip exactly. Non-finite numbers are
+stored as null (not assessed) or the string "inf" (no onset below the limit).
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import CableConfig, aero_to_yaml_dict
+from .mechanics.aero import (
+    AeroCoefficients,
+    horizontal_wind_local,
+    linear_damping_matrix,
+    wind_angles,
+)
+from .mechanics.catenary import StaticConfiguration, solve_static
+from .mechanics.directions import (
+    ASSESSED,
+    OUTSIDE_AERO_DATA,
+    STABLE_TO_LIMIT,
+    DirectionTable,
+    build_direction_table,
+)
+from .mechanics.galerkin import GalerkinModel, build_galerkin, mode_counts
+from .mechanics.modes import LinearModes, solve_modes
+from .mechanics.stability import StabilityProblem
+
+MODEL_FORMAT = "cable_gallop_ros.model"
+MODEL_SCHEMA_VERSION = 1
+
+
+class ModelFileError(ValueError):
+    """A model file is missing, corrupt, of another version or malformed."""
+
+
+@dataclass(frozen=True)
+class PrecomputedModel:
+    """Everything the monitor needs for one stay, as loaded from a model file.
+
+    Attributes:
+        model_id: short identifier (cable name and a digest of the inputs).
+        cable_name: the stay's name.
+        chord_bearing: plan bearing of the chord, lower to upper anchorage [rad].
+        inclination: chord inclination phi [rad].
+        speed_factor: k_v = U / V.
+        galerkin: the reduced model.
+        aero: the coefficient set.
+        table: V_cr and damping over direction.
+        static: summary numbers of the catenary (SI, see :func:`static_summary`).
+        modes: nodes and nodal shapes: {"nodes": [...], "v1": {...}, ...}.
+        design_point: V_cr of the configured report cases at the design theta
+            ({"theta_deg", "alpha_deg", "beta_deg", "assessed", "cases": [...]}).
+        provenance: inputs and software that produced the file.
+    """
+
+    model_id: str
+    cable_name: str
+    chord_bearing: float
+    inclination: float
+    speed_factor: float
+    galerkin: GalerkinModel
+    aero: AeroCoefficients
+    table: DirectionTable
+    static: dict
+    modes: dict
+    design_point: dict
+    provenance: dict
+
+
+# ---------------------------------------------------------------------------
+# Build
+
+
+def static_summary(static: StaticConfiguration) -> dict:
+    """H [N], c [-], sag [m], gamma [-], tau and kappa ranges, omega0 [rad/s], EA [N]."""
+    s = np.linspace(0.0, 1.0, 401)
+    tau = static.nondimensional_tension(s)
+    kappa = static.nondimensional_curvature(s)
+    return {
+        "H": float(static.horizontal_tension),
+        "c": float(static.shape_constant),
+        "sag": float(static.sag),
+        "sag_arc_length": float(static.sag_arc_length),
+        "gamma": float(static.sag_ratio),
+        "tau_min": float(tau.min()),
+        "tau_max": float(tau.max()),
+        "kappa_min": float(kappa.min()),
+        "kappa_max": float(kappa.max()),
+        "reference_frequency": float(static.cable.reference_frequency),
+        "axial_stiffness": float(static.cable.axial_stiffness),
+    }
+
+
+def solve_cable(
+    config: CableConfig, labels: list[str]
+) -> tuple[StaticConfiguration, LinearModes, LinearModes]:
+    """Catenary and enough modes of each family for ``labels``."""
+    static = solve_static(config.cable)
+    n_v, n_w = mode_counts(labels)
+    in_plane, out_of_plane = solve_modes(
+        static, max(n_v, 1), max(n_w, 1), config.settings.collocation_order
+    )
+    return static, in_plane, out_of_plane
+
+
+def galerkin_for(
+    config: CableConfig, in_plane: LinearModes, out_of_plane: LinearModes, labels: list[str]
+) -> GalerkinModel:
+    """The Galerkin model of ``config`` on ``labels``."""
+    return build_galerkin(
+        in_plane,
+        out_of_plane,
+        labels,
+        config.damping_ratio,
+        config.air_density,
+        config.cable.diameter,
+        config.cable.mass_per_length,
+        config.cable.reference_frequency,
+    )
+
+
+def build_model(config: CableConfig, modes: list[str] | None = None, progress=None
+                ) -> PrecomputedModel:
+    """Precompute the model of ``config`` on ``modes`` (default: the config's set).
+
+    Args:
+        config: the validated cable description (with its coefficient set).
+        modes: mode labels of the model, e.g. ["v1", "v2", "w1", "w2"].
+        progress: optional callable(done, total) for the direction table.
+    """
+    if config.aero is None:
+        raise ModelFileError("the cable description names no aerodynamic data (field 'aero')")
+    settings = config.settings
+    labels = list(modes or settings.modes)
+    case_labels = sorted({label for case in settings.report_cases for label in case})
+    static, in_plane, out_of_plane = solve_cable(config, labels + case_labels)
+    galerkin = galerkin_for(config, in_plane, out_of_plane, labels)
+    table = build_direction_table(
+        galerkin,
+        config.aero,
+        config.cable.chord_inclination,
+        config.speed_factor,
+        step_deg=settings.direction_step_deg,
+        max_speed=settings.max_speed,
+        damping_speed_step=settings.damping_speed_step,
+        damping_max_speed=settings.damping_max_speed,
+        progress=progress,
+    )
+    design_point = _design_point(
+        galerkin_for(config, in_plane, out_of_plane, sorted(set(labels) | set(case_labels))),
+        config,
+    )
+    mode_data = {"nodes": in_plane.grid.nodes.tolist()}
+    for family in (in_plane, out_of_plane):
+        for label, freq, shape in zip(family.labels(), family.frequencies, family.shapes):
+            mode_data[label] = {"frequency": float(freq), "shape": shape.tolist()}
+    inputs = {
+        "cable": config.source,
+        "aero": aero_to_yaml_dict(config.aero),
+        "modes": labels,
+    }
+    digest = hashlib.sha256(_canonical(inputs).encode()).hexdigest()[:12]
+    provenance = {
+        "software": f"cable_gallop_ros {__version__}",
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
+        "inputs": inputs,
+        "aero_path": config.aero_path,
+        "input_digest": digest,
+    }
+    return PrecomputedModel(
+        model_id=f"{config.name}-{digest}",
+        cable_name=config.name,
+        chord_bearing=config.chord_bearing,
+        inclination=config.cable.chord_inclination,
+        speed_factor=config.speed_factor,
+        galerkin=galerkin,
+        aero=config.aero,
+        table=table,
+        static=static_summary(static),
+        modes=mode_data,
+        design_point=design_point,
+        provenance=provenance,
+    )
+
+
+def _design_point(galerkin: GalerkinModel, config: CableConfig) -> dict:
+    """V_cr of each report case at the configured design direction."""
+    settings = config.settings
+    theta = math.radians(settings.design_theta_deg)
+    alpha, beta = wind_angles(horizontal_wind_local(theta, config.cable.chord_inclination))
+    alpha, beta = float(alpha), float(beta)
+    assessed = bool(config.aero.is_valid(beta))
+    cases = []
+    if assessed:
+        matrix = linear_damping_matrix(alpha, beta, config.aero)
+        for case in settings.report_cases:
+            problem = StabilityProblem(
+                galerkin.subset(list(case)), matrix, beta, config.speed_factor
+            )
+            point = problem.critical_point(settings.max_speed)
+            cases.append(
+                {"modes": list(case), "V_cr": "inf" if point is None else point.speed}
+            )
+    return {
+        "theta_deg": settings.design_theta_deg,
+        "alpha_deg": math.degrees(alpha),
+        "beta_deg": math.degrees(beta),
+        "assessed": assessed,
+        "cases": cases,
+    }
+
+
+# ---------------------------------------------------------------------------
+# Save
+
+
+def _canonical(payload: dict) -> str:
+    return json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def _finite_or_marker(values: np.ndarray) -> list:
+    out = []
+    for v in np.asarray(values, dtype=float).ravel():
+        if math.isnan(v):
+            out.append(None)
+        elif math.isinf(v):
+            out.append("inf" if v > 0 else "-inf")
+        else:
+            out.append(float(v))
+    return out
+
+
+def model_to_payload(model: PrecomputedModel) -> dict:
+    """The JSON payload of ``model`` (see module docstring)."""
+    g, t = model.galerkin, model.table
+    assessed = np.flatnonzero(t.assessed)
+    return {
+        "model_id": model.model_id,
+        "cable_name": model.cable_name,
+        "orientation": {
+            "chord_bearing_deg": math.degrees(model.chord_bearing),
+            "chord_inclination_deg": math.degrees(model.inclination),
+        },
+        "speed_factor": model.speed_factor,
+        "static": model.static,
+        "modes": model.modes,
+        "galerkin": {
+            "labels": list(g.labels),
+            "families": g.families.tolist(),
+            "frequencies": g.frequencies.tolist(),
+            "mass": g.mass.tolist(),
+            "stiffness": g.stiffness.tolist(),
+            "structural_damping": g.structural_damping.tolist(),
+            "projection": g.projection.tolist(),
+            "aero_scale": g.aero_scale,
+        },
+        "aero": aero_to_yaml_dict(model.aero),
+        "direction_table": {
+            "step_deg": math.degrees(t.step),
+            "status": t.status.tolist(),
+            "alpha": t.alpha.tolist(),
+            "beta": t.beta.tolist(),
+            "critical_speed": _finite_or_marker(t.critical_speed),
+            "max_speed": t.max_speed,
+            "damping_speeds": t.damping_speeds.tolist(),
+            "damping_rows": assessed.tolist(),
+            "damping_ratio": [t.damping_ratio[k].tolist() for k in assessed],
+        },
+        "design_point": model.design_point,
+        "provenance": model.provenance,
+    }
+
+
+def save_model(model: PrecomputedModel, path: str | Path) -> None:
+    """Write ``model`` to ``path`` atomically (temporary file, then rename)."""
+    payload = model_to_payload(model)
+    text = _canonical(payload)
+    envelope = {
+        "format": MODEL_FORMAT,
+        "schema_version": MODEL_SCHEMA_VERSION,
+        "sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "payload": payload,
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            json.dump(envelope, handle, sort_keys=True, separators=(",", ":"), allow_nan=False)
+            handle.write("\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a model file is shared data
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# ---------------------------------------------------------------------------
+# Load and validate
+
+
+class _Reader:
+    """Checked access into the payload; errors name the dotted field."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, field: str, message: str) -> ModelFileError:
+        return ModelFileError(f"model file {self.path}: field '{field}' {message}")
+
+    def get(self, data: dict, field: str, kind: type | tuple):
+        node = data
+        for part in field.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise self.fail(field, "is missing")
+            node = node[part]
+        if kind is float:
+            if isinstance(node, bool) or not isinstance(node, (int, float)):
+                raise self.fail(field, f"must be a number, got {type(node).__name__}")
+            if not math.isfinite(node):
+                raise self.fail(field, "must be finite")
+            return float(node)
+        if not isinstance(node, kind):
+            raise self.fail(field, f"has the wrong type {type(node).__name__}")
+        return node
+
+    def array(self, data: dict, field: str, shape: tuple, allow_markers: bool = False
+              ) -> np.ndarray:
+        raw = self.get(data, field, list)
+        try:
+            if allow_markers:
+                flat = [self._marker(v, field) for v in raw]
+                values = np.array(flat, dtype=float)
+            else:
+                values = np.array(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail(field, "must hold numbers only") from None
+        if values.shape != shape and not (
+            len(shape) == len(values.shape)
+            and all(s in (-1, v) for s, v in zip(shape, values.shape))
+        ):
+            raise self.fail(field, f"has shape {values.shape}, expected {shape}")
+        if not allow_markers and not np.all(np.isfinite(values)):
+            raise self.fail(field, "must hold finite numbers only")
+        return values
+
+    def _marker(self, value, field: str) -> float:
+        if value is None:
+            return math.nan
+        if value == "inf":
+            return math.inf
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(field, f"holds {value!r}, expected a number, null or \"inf\"")
+        return float(value)
+
+
+def load_model(path: str | Path) -> PrecomputedModel:
+    """Read and validate a model file.
+
+    Raises:
+        ModelFileError: missing or unreadable file, not a model file, another schema
+            version, checksum mismatch, or a missing or malformed field.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ModelFileError(f"model file not found: {path}") from None
+    except OSError as exc:
+        raise ModelFileError(f"cannot read model file {path}: {exc.strerror}") from None
+    try:
+        envelope = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise ModelFileError(
+            f"{path} is not a cable_gallop_ros model file (not JSON); "
+            "create one with `cable-gallop precompute`"
+        ) from None
+    if not isinstance(envelope, dict) or envelope.get("format") != MODEL_FORMAT:
+        raise ModelFileError(f"{path} is not a cable_gallop_ros model file (format field)")
+    version = envelope.get("schema_version")
+    if version != MODEL_SCHEMA_VERSION:
+        raise ModelFileError(
+            f"model file {path} has schema version {version!r}; this software reads "
+            f"version {MODEL_SCHEMA_VERSION}: run `cable-gallop precompute` again"
+        )
+    payload = envelope.get("payload")
+    if not isinstance(payload, dict):
+        raise ModelFileError(f"model file {path}: the payload is missing")
+    try:
+        digest = hashlib.sha256(_canonical(payload).encode()).hexdigest()
+    except ValueError:
+        raise ModelFileError(f"model file {path}: payload holds non-finite numbers") from None
+    if envelope.get("sha256") != digest:
+        raise ModelFileError(
+            f"model file {path}: checksum mismatch (file changed or damaged after precompute)"
+        )
+    return _model_from_payload(payload, _Reader(path))
+
+
+def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
+    from .config import ConfigError, aero_from_dict  # local: avoids a cycle at import
+
+    labels = r.get(p, "galerkin.labels", list)
+    n = len(labels)
+    if n == 0 or not all(isinstance(x, str) for x in labels):
+        raise r.fail("galerkin.labels", "must be a non-empty list of mode labels")
+    families = r.array(p, "galerkin.families", (n,)).astype(int)
+    if not np.all(np.isin(families, (0, 1))):
+        raise r.fail("galerkin.families", "must hold 0 (v) or 1 (w)")
+    galerkin = GalerkinModel(
+        labels=tuple(labels),
+        families=families,
+        frequencies=r.array(p, "galerkin.frequencies", (n,)),
+        mass=r.array(p, "galerkin.mass", (n, n)),
+        stiffness=r.array(p, "galerkin.stiffness", (n, n)),
+        structural_damping=r.array(p, "galerkin.structural_damping", (n, n)),
+        projection=r.array(p, "galerkin.projection", (n, n)),
+        aero_scale=r.get(p, "galerkin.aero_scale", float),
+    )
+    try:
+        aero = aero_from_dict(r.get(p, "aero", dict), f"model file {r.path} (aero)")
+    except ConfigError as exc:
+        raise ModelFileError(str(exc)) from None
+
+    step_deg = r.get(p, "direction_table.step_deg", float)
+    count = round(360.0 / step_deg) if step_deg > 0 else 0
+    if count < 2 or abs(count * step_deg - 360.0) > 1e-6:
+        raise r.fail("direction_table.step_deg", "must divide 360 deg")
+    status = r.array(p, "direction_table.status", (count,)).astype(int)
+    if not np.all(np.isin(status, (ASSESSED, OUTSIDE_AERO_DATA, STABLE_TO_LIMIT))):
+        raise r.fail("direction_table.status", "holds an unknown status code")
+    critical = r.array(p, "direction_table.critical_speed", (count,), allow_markers=True)
+    if np.any(np.isnan(critical) != (status == OUTSIDE_AERO_DATA)):
+        raise r.fail("direction_table.critical_speed", "disagrees with the status codes")
+    if np.any(critical[status == ASSESSED] <= 0.0):
+        raise r.fail("direction_table.critical_speed", "must be positive where assessed")
+    speeds = r.array(p, "direction_table.damping_speeds", (-1,))
+    rows = r.array(p, "direction_table.damping_rows", (-1,)).astype(int)
+    if not np.array_equal(rows, np.flatnonzero(status != OUTSIDE_AERO_DATA)):
+        raise r.fail("direction_table.damping_rows", "must list the assessed directions")
+    if len(speeds) < 2 or speeds[0] != 0.0 or np.any(np.diff(speeds) <= 0.0):
+        raise r.fail("direction_table.damping_speeds", "must increase from 0")
+    damping = np.full((count, len(speeds)), np.nan)
+    if len(rows):
+        damping[rows] = r.array(p, "direction_table.damping_ratio", (len(rows), len(speeds)))
+    table = DirectionTable(
+        step=math.radians(step_deg),
+        alpha=r.array(p, "direction_table.alpha", (count,)),
+        beta=r.array(p, "direction_table.beta", (count,)),
+        status=status,
+        critical_speed=critical,
+        max_speed=r.get(p, "direction_table.max_speed", float),
+        damping_speeds=speeds,
+        damping_ratio=damping,
+    )
+    bearing = r.get(p, "orientation.chord_bearing_deg", float)
+    inclination = r.get(p, "orientation.chord_inclination_deg", float)
+    if not 0.0 <= inclination < 90.0:
+        raise r.fail("orientation.chord_inclination_deg", "must lie in [0, 90) deg")
+    speed_factor = r.get(p, "speed_factor", float)
+    if speed_factor <= 0.0:
+        raise r.fail("speed_factor", "must be positive")
+    static = r.get(p, "static", dict)
+    for key in ("H", "c", "sag", "gamma"):
+        r.get(p, f"static.{key}", float)
+    return PrecomputedModel(
+        model_id=r.get(p, "model_id", str),
+        cable_name=r.get(p, "cable_name", str),
+        chord_bearing=math.radians(bearing),
+        inclination=math.radians(inclination),
+        speed_factor=speed_factor,
+        galerkin=galerkin,
+        aero=aero,
+        table=table,
+        static=static,
+        modes=r.get(p, "modes", dict),
+        design_point=r.get(p, "design_point", dict),
+        provenance=r.get(p, "provenance", dict),
+    )

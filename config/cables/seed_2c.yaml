@@ -1,0 +1,42 @@
+# The stay of the reference paper ("case 2C"): 700 m chord at 45 deg.
+# Schema: config/README.md. SI units unless a key ends in _deg.
+schema: cable_gallop_ros/cable/1
+name: seed_2c
+description: >-
+  Full-scale stay of the dry-galloping reference case 2C: chord 700 m inclined
+  45 deg, unstretched length 703.5 m.
+geometry:
+  chord_length: 700.0          # m, anchorage to anchorage
+  chord_inclination_deg: 45.0  # chord above the horizontal
+  cable_length: 703.5          # m, unstretched
+  chord_bearing_deg: 90.0      # plan bearing lower -> upper anchorage, clockwise from true north
+material:
+  mass_per_length: 60.8        # kg/m
+  diameter: 0.16               # m (also sets the steel area A = pi b^2 / 4)
+  elastic_modulus: 2.1e+11     # Pa (2.1e5 MPa)
+  damping_ratio: 0.0008        # structural damping ratio of every mode (0.08 %)
+air:
+  density: 1.25                # kg/m^3
+wind:
+  speed_factor: 1.6            # k_v(1/2): wind speed at mid-span over the reference speed V
+aero: ../aero/seed_2c.yaml     # coefficient set, relative to this file
+model:
+  modes: [v1, v2, w1, w2]      # modes of the precomputed model
+  collocation_order: 64
+  direction_step_deg: 0.1      # direction table spacing; must divide 180
+  max_speed: 150.0             # m/s, onset search limit
+  damping_speed_step: 0.5      # m/s, damping-ratio table spacing
+  damping_max_speed: 60.0      # m/s, damping-ratio table top
+  design_theta_deg: 45.0       # paper's theta of the summary table (beta = 30 deg)
+  report_cases:                # mode sets of the precompute summary (paper Fig. 3)
+    - [v1]
+    - [v2]
+    - [w1]
+    - [w2]
+    - [v1, w1]
+    - [v2, w1]
+    - [v1, w2]
+    - [v1, v2, w1]
+    - [v1, w1, w2]
+    - [v1, v2, w2]
+    - [v1, v2, w1, w2]

@@ -1,0 +1,84 @@
+"""Packaging for cable_gallop_ros (ROS 2 Jazzy, ament_python).
+
+Works both with plain pip (``pip install -e '.[ros,test]'``) and with colcon
+(``colcon build``); see setup.cfg for where colcon puts the executables.
+"""
+
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "cable_gallop_ros"
+SHARE = os.path.join("share", PACKAGE_NAME)
+
+
+def tree(folder):
+    """Return data_files entries for every file under ``folder``, keeping subfolders."""
+    entries = {}
+    for path in sorted(glob(os.path.join(folder, "**", "*"), recursive=True)):
+        if os.path.isfile(path) and "__pycache__" not in path.split(os.sep):
+            entries.setdefault(os.path.join(SHARE, os.path.dirname(path)), []).append(path)
+    return sorted(entries.items())
+
+
+def files(pattern):
+    """Return the files matching ``pattern`` (an empty list when none exist)."""
+    return sorted(p for p in glob(pattern) if os.path.isfile(p))
+
+
+data_files = [
+    ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+    (SHARE, ["package.xml"]),
+    *tree("config"),
+]
+for target, pattern in (
+    (os.path.join(SHARE, "launch"), os.path.join("launch", "*.launch.py")),
+    (os.path.join(SHARE, "bags"), os.path.join("bags", "*.mcap")),
+    (os.path.join(SHARE, "bags"), os.path.join("bags", "README.md")),
+):
+    matched = files(pattern)
+    if matched:
+        data_files.append((target, matched))
+
+PLOT = ["matplotlib"]
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=data_files,
+    install_requires=[
+        "numpy",
+        "scipy",
+        "pyyaml",
+        "mcap",
+        "mcap-ros2-support",
+    ],
+    extras_require={
+        # ROS 2 Jazzy Python wheels, for machines without /opt/ros.
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "plot": PLOT,
+        # colcon is here so that .ci/run can check the colcon install layout.
+        "test": [
+            "pytest",
+            "ruff",
+            "rosbags",
+            *PLOT,
+            "colcon-core",
+            "colcon-ros",
+            "colcon-python-setup-py",
+        ],
+    },
+    python_requires=">=3.10",
+    zip_safe=True,
+    maintainer="cable_gallop_ros developers",
+    maintainer_email="devs@example.org",
+    description="Dry-galloping stability monitor for stay cables",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "cable-gallop = cable_gallop_ros.cli:main",
+        ],
+    },
+)
