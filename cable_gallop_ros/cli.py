@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shlex
 import sys
 import time
@@ -138,6 +139,8 @@ def cmd_precompute(args: argparse.Namespace) -> int:
           f"Scruton number = {summary['scruton_number']:.2f}")
     print("  nondimensional frequencies: " + "  ".join(
         f"{k} {v:.4f}" for k, v in summary["frequencies"].items()))
+    print("  frequencies [Hz]:           " + "  ".join(
+        f"{k} {v:.4f}" for k, v in summary["frequencies_hz"].items()))
     dp = model.design_point
     print(f"  design wind theta = {dp['theta_deg']:.2f} deg: alpha = {dp['alpha_deg']:.2f} deg, "
           f"beta = {dp['beta_deg']:.2f} deg")
@@ -173,6 +176,10 @@ def precompute_summary(model: PrecomputedModel, scruton: float | None = None) ->
         "cable": model.cable_name,
         "static": model.static,
         "frequencies": frequencies,
+        "frequencies_hz": {
+            label: value * model.static["reference_frequency"] / (2.0 * math.pi)
+            for label, value in frequencies.items()
+        },
         "scruton_number": scruton,
         "design_point": {k: v for k, v in model.design_point.items() if k != "cases"},
         "critical_speeds": model.design_point["cases"],
@@ -493,6 +500,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cable-gallop: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader (e.g. `head`) went away: stop quietly, as shell tools do.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

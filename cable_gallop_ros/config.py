@@ -65,6 +65,12 @@ class _Fields:
             raise self.fail(key, "is missing or not a mapping")
         return _Fields(value, self.path, f"{self._name(key)}.")
 
+    def allow_only(self, *keys: str) -> None:
+        """Reject unknown keys, so a misspelt optional field is not silently ignored."""
+        unknown = sorted(set(self.data) - set(keys))
+        if unknown:
+            raise self.fail(unknown[0], f"is not a known field (known: {', '.join(keys)})")
+
     def has(self, key: str) -> bool:
         return key in self.data
 
@@ -169,6 +175,7 @@ def aero_from_dict(data: dict, source: str) -> AeroCoefficients:
     path = source
     fields = _Fields(data, source)
     _check_schema(fields, AERO_SCHEMA)
+    fields.allow_only("schema", "name", "beta_deg", "cd", "cl", "valid_beta_deg", "provenance")
     name = fields.text("name")
     beta_deg = fields.number_list("beta_deg", min_length=2)
     if np.any(np.abs(beta_deg) >= 90.0):
@@ -285,11 +292,22 @@ def load_cable(path: str | Path, *, with_aero: bool = True) -> CableConfig:
     path = Path(path)
     fields = _Fields(read_yaml_mapping(path, "cable description"), path)
     _check_schema(fields, CABLE_SCHEMA)
+    fields.allow_only(
+        "schema", "name", "description", "geometry", "material", "air", "wind", "aero", "model"
+    )
     name = fields.text("name")
     geometry = fields.section("geometry")
+    geometry.allow_only(
+        "chord_length", "chord_inclination_deg", "cable_length", "chord_bearing_deg"
+    )
     material = fields.section("material")
+    material.allow_only(
+        "mass_per_length", "diameter", "elastic_modulus", "damping_ratio", "gravity"
+    )
     air = fields.section("air")
+    air.allow_only("density")
     wind = fields.section("wind")
+    wind.allow_only("speed_factor")
     chord = geometry.number("chord_length", low=0.0, low_open=True, unit="m")
     inclination = geometry.number(
         "chord_inclination_deg", low=0.0, high=89.0, unit="deg"
@@ -351,6 +369,10 @@ def _model_settings(fields: _Fields) -> ModelSettings:
     if not fields.has("model"):
         return ModelSettings()
     model = fields.section("model")
+    model.allow_only(
+        "modes", "collocation_order", "direction_step_deg", "max_speed", "damping_speed_step",
+        "damping_max_speed", "design_theta_deg", "report_cases",
+    )
     defaults = ModelSettings()
     modes = defaults.modes
     if model.has("modes"):

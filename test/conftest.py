@@ -1,0 +1,42 @@
+"""Shared fixtures: the paper's seed stay (case 2C), its modes and its precomputed model."""
+
+from pathlib import Path
+
+import pytest
+
+from cable_gallop_ros import config, model_file
+from cable_gallop_ros.mechanics.catenary import solve_static
+from cable_gallop_ros.mechanics.modes import solve_modes
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SEED_CABLE = REPO_ROOT / "config" / "cables" / "seed_2c.yaml"
+SEED_AERO = REPO_ROOT / "config" / "aero" / "seed_2c.yaml"
+
+
+@pytest.fixture(scope="session")
+def repo_root():
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def seed_config():
+    """The seed cable description with its calibrated coefficient set."""
+    return config.load_cable(SEED_CABLE)
+
+
+@pytest.fixture(scope="session")
+def seed_static(seed_config):
+    """The solved catenary of the seed stay."""
+    return solve_static(seed_config.cable)
+
+
+@pytest.fixture(scope="session")
+def seed_modes(seed_config, seed_static):
+    """(in_plane, out_of_plane) linear modes of the seed stay, 4 of each family."""
+    return solve_modes(seed_static, 4, 4, seed_config.settings.collocation_order)
+
+
+@pytest.fixture(scope="session")
+def seed_model(seed_config):
+    """The precomputed model of the seed stay (built once per session)."""
+    return model_file.build_model(seed_config)
