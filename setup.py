@@ -79,6 +79,7 @@ setup(
     entry_points={
         "console_scripts": [
             "cable-gallop = cable_gallop_ros.cli:main",
+            "gallop_monitor = cable_gallop_ros.node:main",
         ],
     },
 )

@@ -54,14 +54,21 @@ class Margin:
 
 
 class MarginEvaluator:
-    """Fast margin lookups for one precomputed model."""
+    """Fast margin lookups for one precomputed model.
 
-    def __init__(self, model: PrecomputedModel) -> None:
+    Args:
+        model: the precomputed model.
+        chord_bearing: plan bearing of this stay's chord, lower to upper anchorage
+            [rad]; default the model file's. One model can serve several stays of the
+            same make that point different ways.
+    """
+
+    def __init__(self, model: PrecomputedModel, chord_bearing: float | None = None) -> None:
         table = model.table
         self.model = model
         self._count = len(table.status)
         self._step = table.step
-        self._bearing = model.chord_bearing
+        self._bearing = model.chord_bearing if chord_bearing is None else chord_bearing
         self._cos_phi = math.cos(model.inclination)
         self._sin_phi = math.sin(model.inclination)
         self._assessed = [bool(x) for x in table.assessed]
@@ -73,6 +80,12 @@ class MarginEvaluator:
             [float(v) for v in row] if ok else None
             for row, ok in zip(table.damping_ratio, self._assessed)
         ]
+        self._range_min = _SparseMinimum(
+            [c if ok else math.inf for c, ok in zip(self._critical, self._assessed)]
+        )
+        self._unassessed_before = [0]
+        for ok in self._assessed:
+            self._unassessed_before.append(self._unassessed_before[-1] + (not ok))
         # Arrays for the batch form.
         self._critical_array = np.asarray(table.critical_speed, dtype=float)
         self._assessed_array = np.asarray(table.assessed, dtype=bool)
@@ -106,20 +119,11 @@ class MarginEvaluator:
         sin_t = math.sin(theta)
         beta = math.asin(sin_t * self._cos_phi)
         alpha = math.atan2(sin_t * self._sin_phi, math.cos(theta))
-        x = theta / self._step
-        i = int(x)
-        if i >= self._count:
-            i, x = self._count - 1, float(self._count - 1)
-        j = i + 1 if i + 1 < self._count else 0
+        i, j, f = self._neighbours(theta)
         if not (self._assessed[i] and self._assessed[j]):
             nan = math.nan
             return Margin(theta, alpha, beta, nan, nan, nan, nan, False, NOT_ASSESSED_REASON)
-        f = x - i
-        lo, hi = self._critical[i], self._critical[j]
-        if lo < math.inf and hi < math.inf:
-            critical = lo + f * (hi - lo)
-        else:
-            critical = min(lo, hi)
+        critical = self._critical_between(i, j, f)
         damping = self._damping_at(i, j, f, speed)
         return Margin(
             theta,
@@ -131,6 +135,59 @@ class MarginEvaluator:
             damping,
             True,
         )
+
+    def critical_speed_at(self, theta: float) -> float:
+        """Interpolated V_cr [m/s] at theta [rad, in [0, 2 pi)]; nan where not assessed."""
+        i, j, f = self._neighbours(theta)
+        if not (self._assessed[i] and self._assessed[j]):
+            return math.nan
+        return self._critical_between(i, j, f)
+
+    def _neighbours(self, theta: float) -> tuple[int, int, float]:
+        """Table nodes i, j = i + 1 (cyclic) around theta and the fraction f between them."""
+        x = theta / self._step
+        i = int(x)
+        if i >= self._count:
+            i, x = self._count - 1, float(self._count - 1)
+        return i, (i + 1 if i + 1 < self._count else 0), x - i
+
+    def _critical_between(self, i: int, j: int, f: float) -> float:
+        lo, hi = self._critical[i], self._critical[j]
+        if lo < math.inf and hi < math.inf:
+            return lo + f * (hi - lo)
+        return min(lo, hi)  # one side has no onset: keep the finite, lower one
+
+    def least_critical_speed(self, theta_low: float, width: float) -> tuple[float, bool]:
+        """Least V_cr [m/s] over the arc [theta_low, theta_low + width] [rad].
+
+        The interpolated V_cr is piecewise linear, so its minimum over the arc is at a
+        table node inside it or at an end. Returns (least V_cr over the assessed part,
+        whether the whole arc is assessed); (nan, False) if no part is assessed.
+        """
+        two_pi = 2.0 * math.pi
+        if width >= two_pi:
+            theta_low, width = 0.0, two_pi - 1e-12
+        theta_low %= two_pi
+        theta_high = (theta_low + width) % two_pi
+        ends = [self.critical_speed_at(theta_low), self.critical_speed_at(theta_high)]
+        first = math.ceil(theta_low / self._step)
+        last = math.floor((theta_low + width) / self._step)
+        spans = [(first, last)] if last < self._count else [(first, self._count - 1),
+                                                           (0, last - self._count)]
+        least = math.inf
+        unassessed = 0
+        for a, b in spans:
+            if a <= b:
+                least = min(least, self._range_min.query(a, b))
+                unassessed += self._unassessed_before[b + 1] - self._unassessed_before[a]
+        for value in ends:
+            if math.isnan(value):
+                unassessed += 1
+            else:
+                least = min(least, value)
+        if least == math.inf and unassessed:
+            return math.nan, False
+        return least, unassessed == 0
 
     def _damping_at(self, i: int, j: int, f: float, speed: float) -> float:
         if speed > self._speed_top:
@@ -196,3 +253,23 @@ class MarginEvaluator:
             "assessed": assessed,
             "valid_input": valid_input,
         }
+
+
+class _SparseMinimum:
+    """Range-minimum queries in O(1) over a fixed list (sparse table)."""
+
+    def __init__(self, values: list[float]) -> None:
+        self._levels = [list(values)]
+        span = 1
+        while 2 * span <= len(values):
+            previous = self._levels[-1]
+            self._levels.append(
+                [min(previous[i], previous[i + span]) for i in range(len(values) - 2 * span + 1)]
+            )
+            span *= 2
+
+    def query(self, first: int, last: int) -> float:
+        """min(values[first:last + 1]) for 0 <= first <= last < len(values)."""
+        level = (last - first + 1).bit_length() - 1
+        row = self._levels[level]
+        return min(row[first], row[last - (1 << level) + 1])

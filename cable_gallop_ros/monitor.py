@@ -1,0 +1,497 @@
+"""The monitor: from anemometer samples to per-stay margins and alert levels.
+
+No ROS here. The node feeds it messages as they arrive and publishes what it
+returns; the offline replay feeds it a bag's messages with their recorded
+receive times. Both get the same numbers, bit for bit, because both run this
+code on the same sequence of (time, value) events.
+
+Pipeline for each accepted speed sample at time t:
+
+1. validate speed and direction samples (finite, in range, in time order, not
+   faster than ``max_input_rate``); rejects are counted by reason and dropped;
+2. pair the speed with the latest direction no older than ``max_skew``;
+3. average the pairs of the last ``window`` seconds: speed as a plain mean,
+   direction as a unit-vector (circular) mean with circular standard deviation
+   sigma = sqrt(-2 ln R);
+4. convert the mean measured speed to the model's reference speed V;
+5. per stay: theta, alpha, beta, V_cr, margin, utilisation and damping at the
+   mean direction, and the least V_cr over mean +/- ``spread_factor`` * sigma;
+6. per stay: the alert level (OK, WARN, ERROR, NOT_ASSESSED) from the
+   utilisation chosen by ``level_source``, with hysteresis.
+
+STALE: when no accepted pair arrived for ``stale_timeout`` seconds, every stay
+and the anemometer go STALE at exactly t_last + stale_timeout (a logical time,
+independent of when the check runs).
+
+Times are integer nanoseconds of the node's clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+from .margin import MarginEvaluator
+from .mechanics.wind_profile import profile_factor
+
+NS_PER_S = 1_000_000_000
+
+
+class Level(IntEnum):
+    """Alert level of a stay or of the anemometer input.
+
+    The values of OK, WARN, ERROR and STALE equal the diagnostic_msgs
+    DiagnosticStatus constants. NOT_ASSESSED (wind outside the aerodynamic data)
+    is reported on /diagnostics with the level set by ``not_assessed_level``.
+    """
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+    NOT_ASSESSED = 4
+
+
+REJECT_REASONS = (
+    "not_finite",
+    "negative_speed",
+    "speed_above_limit",
+    "direction_out_of_range",
+    "out_of_order",
+    "duplicate",
+    "rate_limited",
+    "unpaired",
+)
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """Monitor behaviour; see the README for each level and parameter.
+
+    Attributes:
+        direction_units: "deg" or "rad".
+        direction_convention: "from" (meteorological) or "to" (where the air goes).
+        heading_offset_deg: added to every direction reading [deg] (sensor alignment).
+        max_skew: largest age of the direction paired with a speed [s].
+        window: averaging window [s]; 0 uses the latest pair only.
+        spread_factor: the direction spread is mean +/- spread_factor * sigma.
+        level_source: "least" (over the spread) or "mean" (at the mean direction).
+        warn_utilization: WARN at or above this V/V_cr; ERROR at or above 1.
+        hysteresis: a level falls only when V/V_cr drops this far below its threshold.
+        stale_timeout: STALE after this long without an accepted pair [s].
+        max_input_rate: samples of one sensor closer than 1/rate are dropped [Hz].
+        speed_limit: readings above this are rejected as implausible [m/s].
+        speed_factor: V = speed_factor * measured mean speed.
+        not_assessed_level: diagnostic level shown for NOT_ASSESSED ("OK" or "WARN").
+    """
+
+    direction_units: str = "deg"
+    direction_convention: str = "from"
+    heading_offset_deg: float = 0.0
+    max_skew: float = 0.5
+    window: float = 10.0
+    spread_factor: float = 1.0
+    level_source: str = "least"
+    warn_utilization: float = 0.8
+    hysteresis: float = 0.05
+    stale_timeout: float = 5.0
+    max_input_rate: float = 200.0
+    speed_limit: float = 100.0
+    speed_factor: float = 1.0
+    not_assessed_level: str = "WARN"
+
+    def __post_init__(self) -> None:
+        problems = validate_settings(self)
+        if problems:
+            raise ValueError("; ".join(problems))
+
+
+def validate_settings(s: MonitorSettings) -> list[str]:
+    """Every problem with ``s`` as a sentence naming the parameter (empty if fine)."""
+    problems = []
+
+    def need(ok: bool, text: str) -> None:
+        if not ok:
+            problems.append(text)
+
+    def finite(x: float) -> bool:
+        return isinstance(x, (int, float)) and math.isfinite(x)
+
+    need(s.direction_units in ("deg", "rad"), "direction_units must be 'deg' or 'rad'")
+    need(s.direction_convention in ("from", "to"), "direction_convention must be 'from' or 'to'")
+    need(finite(s.heading_offset_deg) and -360.0 <= s.heading_offset_deg <= 360.0,
+         "heading_offset_deg must lie in [-360, 360]")
+    need(finite(s.max_skew) and 0.0 < s.max_skew <= 60.0, "max_skew must lie in (0, 60] s")
+    need(finite(s.window) and 0.0 <= s.window <= 3600.0, "window must lie in [0, 3600] s")
+    need(finite(s.spread_factor) and 0.0 <= s.spread_factor <= 5.0,
+         "spread_factor must lie in [0, 5]")
+    need(s.level_source in ("least", "mean"), "level_source must be 'least' or 'mean'")
+    need(finite(s.warn_utilization) and 0.0 < s.warn_utilization < 1.0,
+         "warn_utilization must lie in (0, 1)")
+    need(finite(s.hysteresis) and 0.0 <= s.hysteresis < s.warn_utilization,
+         "hysteresis must lie in [0, warn_utilization)")
+    need(finite(s.stale_timeout) and 0.0 < s.stale_timeout <= 3600.0,
+         "stale_timeout must lie in (0, 3600] s")
+    need(finite(s.max_input_rate) and 0.0 < s.max_input_rate <= 10000.0,
+         "max_input_rate must lie in (0, 10000] Hz")
+    need(finite(s.speed_limit) and 0.0 < s.speed_limit <= 200.0,
+         "speed_limit must lie in (0, 200] m/s")
+    need(finite(s.speed_factor) and 0.0 < s.speed_factor <= 10.0,
+         "speed_factor must lie in (0, 10]")
+    need(s.not_assessed_level in ("OK", "WARN"), "not_assessed_level must be 'OK' or 'WARN'")
+    return problems
+
+
+def reference_speed_factor(anemometer_height: float, terrain_category: str, code: str) -> float:
+    """V / measured speed for an anemometer at ``anemometer_height`` [m]: 1 / c_m(z_a)."""
+    return 1.0 / profile_factor(anemometer_height, terrain_category, code)
+
+
+@dataclass(frozen=True)
+class StaySpec:
+    """One monitored stay: its name and its margin evaluator (model + orientation)."""
+
+    name: str
+    evaluator: MarginEvaluator
+
+
+@dataclass(frozen=True)
+class StayResult:
+    """What the monitor says of one stay for one averaged wind.
+
+    Attributes:
+        name: the stay.
+        theta, alpha, beta: angles at the mean direction [rad].
+        critical_speed, margin, utilization, damping_ratio: at the mean direction
+            (nan when not assessed).
+        least_critical_speed, least_margin, peak_utilization: over the direction
+            spread (nan when no part of it is assessed).
+        spread_assessed: True if the whole spread lies in assessed directions.
+        assessed: the mean direction is assessed.
+        level: the alert level after this sample.
+    """
+
+    name: str
+    theta: float
+    alpha: float
+    beta: float
+    critical_speed: float
+    margin: float
+    utilization: float
+    damping_ratio: float
+    least_critical_speed: float
+    least_margin: float
+    peak_utilization: float
+    spread_assessed: bool
+    assessed: bool
+    level: Level
+
+
+@dataclass(frozen=True)
+class LevelChange:
+    """A stay's (or the anemometer's, name "anemometer") level changed at ``time_ns``."""
+
+    time_ns: int
+    name: str
+    previous: Level
+    level: Level
+    reason: str
+
+
+@dataclass(frozen=True)
+class WindAverage:
+    """The averaged wind of the window ending at ``time_ns``.
+
+    Attributes:
+        measured_speed: mean measured speed [m/s].
+        reference_speed: V [m/s], after the speed conversion.
+        direction_from: circular mean direction, meteorological [rad] in [0, 2 pi).
+        direction_sigma: circular standard deviation [rad].
+        samples: pairs in the window.
+    """
+
+    time_ns: int
+    measured_speed: float
+    reference_speed: float
+    direction_from: float
+    direction_sigma: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class Update:
+    """Result of one accepted speed sample: the average and every stay's result."""
+
+    wind: WindAverage
+    stays: list[StayResult]
+    changes: list[LevelChange]
+
+
+@dataclass
+class InputStatistics:
+    """Counters of the anemometer input (shown in diagnostics)."""
+
+    accepted_speed: int = 0
+    accepted_direction: int = 0
+    pairs: int = 0
+    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
+    last_reject_reason: str = ""
+    last_reject_ns: int | None = None
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+
+def next_level(previous: Level, utilization: float, warn: float, band: float) -> Level:
+    """Alert level for ``utilization`` V/V_cr given the previous level (hysteresis).
+
+    Rising is immediate; falling needs the utilisation ``band`` below the threshold
+    of the level being left.
+    """
+    raw = Level.ERROR if utilization >= 1.0 else Level.WARN if utilization >= warn else Level.OK
+    if previous not in (Level.OK, Level.WARN, Level.ERROR) or raw >= previous:
+        return raw
+    if previous == Level.ERROR and utilization >= 1.0 - band:
+        return Level.ERROR
+    if utilization >= warn - band:
+        return Level.WARN
+    return raw
+
+
+class _Window:
+    """Pairs of the last ``window`` ns with running sums (periodically re-summed)."""
+
+    def __init__(self, window_ns: int) -> None:
+        self.window_ns = window_ns
+        self.items: deque[tuple[int, float, float, float]] = deque()
+        self.sum_speed = self.sum_cos = self.sum_sin = 0.0
+        self._removed = 0
+
+    def add(self, t_ns: int, speed: float, direction: float) -> None:
+        c, s = math.cos(direction), math.sin(direction)
+        self.items.append((t_ns, speed, c, s))
+        self.sum_speed += speed
+        self.sum_cos += c
+        self.sum_sin += s
+        horizon = t_ns - self.window_ns
+        while self.items[0][0] < horizon or (self.window_ns == 0 and len(self.items) > 1):
+            _, v, c0, s0 = self.items.popleft()
+            self.sum_speed -= v
+            self.sum_cos -= c0
+            self.sum_sin -= s0
+            self._removed += 1
+        if self._removed > len(self.items):
+            # Re-sum now and then so rounding from subtractions cannot build up.
+            self.sum_speed = math.fsum(x[1] for x in self.items)
+            self.sum_cos = math.fsum(x[2] for x in self.items)
+            self.sum_sin = math.fsum(x[3] for x in self.items)
+            self._removed = 0
+
+    def clear(self) -> None:
+        self.items.clear()
+        self.sum_speed = self.sum_cos = self.sum_sin = 0.0
+        self._removed = 0
+
+
+class WindMonitor:
+    """Stateful monitor of a list of stays fed by one anemometer.
+
+    Args:
+        stays: the monitored stays.
+        settings: behaviour (validated).
+    """
+
+    def __init__(self, stays: list[StaySpec], settings: MonitorSettings) -> None:
+        if not stays:
+            raise ValueError("at least one stay must be monitored")
+        names = [s.name for s in stays]
+        if len(set(names)) != len(names):
+            raise ValueError("stay names must be unique")
+        self.stays = list(stays)
+        self.stats = InputStatistics()
+        self._window = _Window(0)
+        self.reconfigure(settings)
+        self._last_speed: tuple[int, float] | None = None
+        self._last_direction: tuple[int, float] | None = None  # (t, direction_from rad)
+        self._raw_direction = math.nan  # last accepted reading as sent (for duplicates)
+        self._last_pair_ns: int | None = None
+        self.levels: dict[str, Level] = {s.name: Level.STALE for s in stays}
+        self.input_level = Level.STALE
+        self.latest: Update | None = None
+
+    def reconfigure(self, settings: MonitorSettings) -> None:
+        """Apply new settings; the window's samples and the levels are kept."""
+        self.settings = settings
+        self._window.window_ns = int(round(settings.window * NS_PER_S))
+        self._skew_ns = int(round(settings.max_skew * NS_PER_S))
+        self._stale_ns = int(round(settings.stale_timeout * NS_PER_S))
+        self._min_gap_ns = int(NS_PER_S / settings.max_input_rate)
+        self._to_rad = math.pi / 180.0 if settings.direction_units == "deg" else 1.0
+        self._direction_top = 360.0 if settings.direction_units == "deg" else 2.0 * math.pi
+        self._offset = math.radians(settings.heading_offset_deg) + (
+            math.pi if settings.direction_convention == "to" else 0.0
+        )
+
+    # -- inputs -------------------------------------------------------------
+
+    def _reject(self, t_ns: int, reason: str) -> None:
+        self.stats.rejected[reason] += 1
+        self.stats.last_reject_reason = reason
+        self.stats.last_reject_ns = t_ns
+
+    def _in_order(self, t_ns: int, value: float, last: tuple[int, float] | None) -> bool:
+        if last is None:
+            return True
+        if t_ns < last[0]:
+            self._reject(t_ns, "out_of_order")
+            return False
+        if t_ns == last[0] and value == last[1]:
+            self._reject(t_ns, "duplicate")
+            return False
+        if t_ns - last[0] < self._min_gap_ns:
+            self._reject(t_ns, "rate_limited")
+            return False
+        return True
+
+    def on_direction(self, t_ns: int, value: float) -> bool:
+        """Feed one direction reading (units and convention per settings).
+
+        Returns True if accepted.
+        """
+        if not math.isfinite(value):
+            self._reject(t_ns, "not_finite")
+            return False
+        if not 0.0 <= value <= self._direction_top:
+            self._reject(t_ns, "direction_out_of_range")
+            return False
+        last = self._last_direction
+        raw_last = None if last is None else (last[0], self._raw_direction)
+        if not self._in_order(t_ns, value, raw_last):
+            return False
+        self._raw_direction = value
+        direction = (value * self._to_rad + self._offset) % (2.0 * math.pi)
+        self._last_direction = (t_ns, direction)
+        self.stats.accepted_direction += 1
+        return True
+
+    def on_speed(self, t_ns: int, value: float) -> Update | None:
+        """Feed one speed reading [m/s]; returns the update if it formed a pair."""
+        if not math.isfinite(value):
+            self._reject(t_ns, "not_finite")
+            return None
+        if value < 0.0:
+            self._reject(t_ns, "negative_speed")
+            return None
+        if value > self.settings.speed_limit:
+            self._reject(t_ns, "speed_above_limit")
+            return None
+        if not self._in_order(t_ns, value, self._last_speed):
+            return None
+        self._last_speed = (t_ns, value)
+        self.stats.accepted_speed += 1
+        direction = self._last_direction
+        if direction is None or abs(t_ns - direction[0]) > self._skew_ns:
+            self._reject(t_ns, "unpaired")
+            return None
+        changes = self.check_stale(t_ns)
+        if self._last_pair_ns is not None and t_ns - self._last_pair_ns >= self._stale_ns:
+            self._window.clear()  # after a silence the old window is no longer "current"
+        self._last_pair_ns = t_ns
+        self.stats.pairs += 1
+        self._window.add(t_ns, value, direction[1])
+        if self.input_level != Level.OK:
+            changes.append(LevelChange(t_ns, "anemometer", self.input_level, Level.OK,
+                                       "wind input receiving"))
+            self.input_level = Level.OK
+        update = self._evaluate(t_ns, changes)
+        self.latest = update
+        return update
+
+    def check_stale(self, now_ns: int) -> list[LevelChange]:
+        """Level changes to STALE due by ``now_ns`` (stamped at the logical time)."""
+        if self._last_pair_ns is None:
+            return []
+        due = self._last_pair_ns + self._stale_ns
+        if now_ns < due or self.input_level == Level.STALE:
+            return []
+        text = f"no accepted wind for {self.settings.stale_timeout:g} s"
+        changes = [LevelChange(due, "anemometer", self.input_level, Level.STALE, text)]
+        self.input_level = Level.STALE
+        for name, level in self.levels.items():
+            if level != Level.STALE:
+                changes.append(LevelChange(due, name, level, Level.STALE, text))
+                self.levels[name] = Level.STALE
+        return changes
+
+    # -- evaluation ---------------------------------------------------------
+
+    def _average(self, t_ns: int) -> WindAverage:
+        w = self._window
+        n = len(w.items)
+        mean_cos, mean_sin = w.sum_cos / n, w.sum_sin / n
+        resultant = math.hypot(mean_cos, mean_sin)
+        sigma = math.sqrt(-2.0 * math.log(resultant)) if 0.0 < resultant < 1.0 else (
+            0.0 if resultant >= 1.0 else math.pi
+        )
+        measured = w.sum_speed / n
+        return WindAverage(
+            time_ns=t_ns,
+            measured_speed=measured,
+            reference_speed=measured * self.settings.speed_factor,
+            direction_from=math.atan2(mean_sin, mean_cos) % (2.0 * math.pi),
+            direction_sigma=sigma,
+            samples=n,
+        )
+
+    def _evaluate(self, t_ns: int, changes: list[LevelChange]) -> Update:
+        wind = self._average(t_ns)
+        s = self.settings
+        half = min(s.spread_factor * wind.direction_sigma, math.pi)
+        speed = wind.reference_speed
+        results = []
+        for stay in self.stays:
+            ev = stay.evaluator
+            theta = ev.theta_from_direction(wind.direction_from)
+            m = ev.evaluate(theta, speed)
+            least, spread_ok = ev.least_critical_speed(theta - half, 2.0 * half)
+            if math.isnan(least):
+                least_margin = peak = math.nan
+            else:
+                least_margin = least - speed
+                peak = speed / least
+            # With "least", an assessed part of the spread drives the level even when
+            # the mean direction is not assessed: a predicted onset is never hidden.
+            driving = peak if s.level_source == "least" else m.utilization
+            previous = self.levels[stay.name]
+            if math.isnan(driving):
+                level = Level.NOT_ASSESSED
+                reason = (f"not assessed: beta = {math.degrees(m.beta):.2f} deg is outside the "
+                          "aerodynamic data's validity")
+            else:
+                level = next_level(previous, driving, s.warn_utilization, s.hysteresis)
+                reason = f"V/V_cr = {driving:.3f} ({s.level_source}), V = {speed:.2f} m/s"
+            if level != previous:
+                changes.append(LevelChange(t_ns, stay.name, previous, level, reason))
+                self.levels[stay.name] = level
+            results.append(
+                StayResult(
+                    name=stay.name,
+                    theta=theta,
+                    alpha=m.alpha,
+                    beta=m.beta,
+                    critical_speed=m.critical_speed,
+                    margin=m.margin,
+                    utilization=m.utilization,
+                    damping_ratio=m.damping_ratio,
+                    least_critical_speed=least,
+                    least_margin=least_margin,
+                    peak_utilization=peak,
+                    spread_assessed=spread_ok,
+                    assessed=m.assessed,
+                    level=level,
+                )
+            )
+        return Update(wind=wind, stays=results, changes=changes)

@@ -1,0 +1,34 @@
+# Parameters of the gallop_monitor node (ros__parameters). Units: SI, angles in
+# degrees where the name says _deg. Every parameter is documented in the README.
+# "/**/gallop_monitor" matches the node in any namespace.
+/**/gallop_monitor:
+  ros__parameters:
+    stay_names: [seed_2c]
+    stays:
+      seed_2c:
+        model_file: out/seed_2c.model.json   # from `cable-gallop precompute`; relative to the working directory
+        chord_bearing_deg: -1.0              # -1: the model file's bearing
+        lower_end: first
+    speed_topic: wind/speed
+    direction_topic: wind/direction
+    input_type: Float64
+    direction_units: deg
+    direction_convention: from
+    heading_offset_deg: 0.0
+    max_skew: 0.5            # s
+    window: 10.0             # s
+    spread_factor: 1.0
+    level_source: least
+    warn_utilization: 0.8
+    hysteresis: 0.05
+    stale_timeout: 5.0       # s
+    max_input_rate: 200.0    # Hz
+    speed_limit: 100.0       # m/s
+    speed_conversion: factor
+    speed_factor: 1.0        # the anemometer gives the reference speed V, as in the paper
+    anemometer_height: 10.0  # m
+    terrain_category: II
+    wind_code: NTC2018
+    diagnostics_period: 1.0  # s
+    hardware_id: anemometer
+    not_assessed_level: WARN
