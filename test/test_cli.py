@@ -1,0 +1,398 @@
+"""The cable-gallop command line: precompute, margin, sweep and calibrate outputs agree
+with the library, and user mistakes give one error line and exit status 2."""
+
+import json
+import math
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from cable_gallop_ros import cli, config, model_file
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SEED_CABLE = REPO_ROOT / "config" / "cables" / "seed_2c.yaml"
+SEED_AERO = REPO_ROOT / "config" / "aero" / "seed_2c.yaml"
+ERROR_PREFIX = "cable-gallop: error:"
+
+
+def run_cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    """The CLI as a separate process (as `cable-gallop ARGS`)."""
+    return subprocess.run(
+        [sys.executable, "-m", "cable_gallop_ros.cli", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, timeout=120, check=False,
+    )
+
+
+def run_json(capsys, *args) -> dict:
+    """The CLI in process with --json; returns the parsed object."""
+    status = cli.main([*map(str, args), "--json"])
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    return json.loads(captured.out)
+
+
+@pytest.fixture(scope="module")
+def precomputed(tmp_path_factory):
+    """`precompute --json` run once: (model path, parsed summary)."""
+    path = tmp_path_factory.mktemp("cli") / "seed_2c.model.json"
+    result = run_cli("precompute", SEED_CABLE, "-o", path, "--json")
+    assert result.returncode == 0, result.stderr
+    return path, json.loads(result.stdout)
+
+
+@pytest.fixture(scope="module")
+def model_path(precomputed) -> Path:
+    return precomputed[0]
+
+
+@pytest.fixture(scope="module")
+def loaded(model_path):
+    return model_file.load_model(model_path)
+
+
+@pytest.fixture(scope="module")
+def _seed_cli_config():
+    return config.load_cable(SEED_CABLE)
+
+
+# ---------------------------------------------------------------------------
+# precompute
+
+
+def test_module_entry_point_prints_help():
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for command in ("precompute", "margin", "sweep", "calibrate"):
+        assert command in result.stdout
+
+
+def test_precompute_writes_a_loadable_model_file(precomputed, loaded):
+    path, summary = precomputed
+    assert path.is_file()
+    assert summary["model_file"] == str(path)
+    assert loaded.model_id == summary["model_id"]
+    assert loaded.cable_name == "seed_2c"
+
+
+def test_precompute_json_has_documented_keys(precomputed):
+    summary = precomputed[1]
+    assert {"H", "c", "sag", "gamma"} <= set(summary["static"])
+    assert set(summary["frequencies"]) == {"v1", "v2", "w1", "w2"}
+    cases = summary["critical_speeds"]
+    assert isinstance(cases, list) and cases
+    for case in cases:
+        assert set(case) == {"modes", "V_cr"}
+        assert isinstance(case["modes"], list)
+        assert isinstance(case["V_cr"], float) or case["V_cr"] == "inf"
+
+
+def test_precompute_json_numbers_equal_the_saved_model(precomputed, loaded):
+    summary = precomputed[1]
+    assert summary["static"] == loaded.static
+    assert summary["frequencies"] == {
+        label: loaded.modes[label]["frequency"] for label in ("v1", "v2", "w1", "w2")
+    }
+    assert summary["critical_speeds"] == loaded.design_point["cases"]
+    assert summary["model_modes"] == list(loaded.galerkin.labels)
+
+
+def test_precompute_json_numbers_equal_an_in_memory_build(precomputed, seed_model,
+                                                          _seed_cli_config):
+    summary = precomputed[1]
+    for key in ("H", "c", "sag", "gamma", "tau_min", "tau_max", "kappa_min", "kappa_max"):
+        assert summary["static"][key] == pytest.approx(seed_model.static[key], rel=1e-12), key
+    for label, value in summary["frequencies"].items():
+        assert value == pytest.approx(seed_model.modes[label]["frequency"], rel=1e-12)
+    expected = seed_model.design_point["cases"]
+    assert [c["modes"] for c in summary["critical_speeds"]] == [c["modes"] for c in expected]
+    for got, want in zip(summary["critical_speeds"], expected):
+        assert got["V_cr"] == pytest.approx(want["V_cr"], rel=1e-12)
+    # The report cases are the ones the cable file asks for.
+    assert [tuple(c["modes"]) for c in expected] == list(
+        _seed_cli_config.settings.report_cases
+    )
+    assert summary["scruton_number"] == pytest.approx(_seed_cli_config.scruton_number)
+
+
+def test_precompute_text_report_lists_static_frequencies_and_critical_speeds(tmp_path,
+                                                                             capsys):
+    path = tmp_path / "m.json"
+    assert cli.main(["precompute", str(SEED_CABLE), "-o", str(path)]) == 0
+    out = capsys.readouterr().out
+    model = model_file.load_model(path)
+    st = model.static
+    assert f"H = {st['H'] / 1e3:.2f} kN" in out
+    assert f"c = {st['c']:.5f}" in out
+    assert f"sag = {st['sag']:.3f} m" in out
+    assert f"gamma = {st['gamma']:.5f}" in out
+    assert f"tau in [{st['tau_min']:.4e}, {st['tau_max']:.4e}]" in out
+    assert f"kappa in [{st['kappa_min']:.4f}, {st['kappa_max']:.4f}]" in out
+    for label in ("v1", "v2", "w1", "w2"):
+        assert f"{label} {model.modes[label]['frequency']:.4f}" in out
+    assert "V_cr" in out
+    cases = model.design_point["cases"]
+    assert cases
+    for case in cases:
+        name = "+".join(case["modes"])
+        value = "none below limit" if case["V_cr"] == "inf" else f"{case['V_cr']:.3f}"
+        pattern = rf"^\s+{re.escape(name)}\s+{re.escape(value)}\s*$"
+        assert re.search(pattern, out, re.MULTILINE), name
+
+
+# ---------------------------------------------------------------------------
+# margin
+
+MARGIN_KEYS = {"theta_deg", "alpha_deg", "beta_deg", "V_cr", "margin", "utilization",
+               "damping_ratio", "assessed"}
+
+
+@pytest.mark.parametrize("speed", [0.0, 10.0, 15.0, 20.0])
+def test_margin_json_is_critical_speed_minus_wind_speed(model_path, capsys, speed):
+    out = run_json(capsys, "margin", model_path, "--speed", speed, "--theta", 45)
+    assert MARGIN_KEYS <= set(out)
+    assert out["assessed"] is True
+    assert out["V_cr"] > 0.0
+    assert out["margin"] == pytest.approx(out["V_cr"] - speed, rel=1e-12, abs=1e-12)
+    assert out["utilization"] == pytest.approx(speed / out["V_cr"], rel=1e-12, abs=1e-15)
+    assert isinstance(out["damping_ratio"], float)
+
+
+def test_margin_at_theta_45_has_paper_angles(model_path, capsys):
+    out = run_json(capsys, "margin", model_path, "--speed", 10, "--theta", 45)
+    assert out["theta_deg"] == pytest.approx(45.0, abs=1e-9)
+    assert out["beta_deg"] == pytest.approx(30.0, abs=1e-9)
+    assert out["alpha_deg"] == pytest.approx(35.26, abs=0.005)
+    # alpha = atan(tan(theta) sin(phi)) with phi = 45 deg
+    assert out["alpha_deg"] == pytest.approx(math.degrees(math.atan(math.sin(math.pi / 4))))
+
+
+def test_margin_direction_45_equals_theta_45_for_bearing_90(model_path, loaded, capsys):
+    assert math.degrees(loaded.chord_bearing) == pytest.approx(90.0)
+    by_theta = run_json(capsys, "margin", model_path, "--speed", 12, "--theta", 45)
+    by_direction = run_json(capsys, "margin", model_path, "--speed", 12, "--direction", 45)
+    assert by_direction == by_theta
+
+
+@pytest.mark.parametrize("theta", [44.3, 47.25, 133.0, 226.1, 310.0])
+def test_margin_direction_is_theta_plus_bearing_minus_90(model_path, loaded, capsys, theta):
+    bearing = math.degrees(loaded.chord_bearing)
+    direction = (theta + bearing - 90.0) % 360.0
+    by_theta = run_json(capsys, "margin", model_path, "--speed", 8, "--theta", theta)
+    by_direction = run_json(capsys, "margin", model_path, "--speed", 8, "--direction",
+                            direction)
+    assert by_direction["theta_deg"] == pytest.approx(theta, abs=1e-9)
+    assert by_direction["direction_deg"] == pytest.approx(direction, abs=1e-9)
+    assert by_direction["assessed"] == by_theta["assessed"]
+    for key in ("alpha_deg", "beta_deg", "V_cr", "margin", "utilization", "damping_ratio"):
+        if by_theta[key] is None:
+            assert by_direction[key] is None, key
+        else:
+            assert by_direction[key] == pytest.approx(by_theta[key], rel=1e-9, abs=1e-12), key
+
+
+def test_margin_outside_aero_validity_is_not_assessed(model_path, capsys):
+    out = run_json(capsys, "margin", model_path, "--speed", 10, "--direction", 0)
+    assert out["assessed"] is False
+    assert out["V_cr"] is None
+    assert out["margin"] is None
+    assert out["utilization"] is None
+    assert "not assessed" in out["reason"]
+    assert cli.main(["margin", str(model_path), "--speed", "10", "--direction", "0"]) == 0
+    assert "not assessed" in capsys.readouterr().out
+
+
+def test_margin_text_report_shows_critical_speed(model_path, capsys):
+    out = run_json(capsys, "margin", model_path, "--speed", 10, "--theta", 45)
+    assert cli.main(["margin", str(model_path), "--speed", "10", "--theta", "45"]) == 0
+    text = capsys.readouterr().out
+    assert f"V_cr = {out['V_cr']:.3f} m/s" in text
+    assert f"margin = {out['margin']:.3f} m/s" in text
+
+
+# ---------------------------------------------------------------------------
+# sweep
+
+
+def test_sweep_largest_real_part_changes_sign_at_critical_speed(model_path, capsys):
+    out = run_json(capsys, "sweep", model_path, "--theta", 45, "--speeds", "14:17:0.5")
+    speeds = np.array(out["speeds"])
+    np.testing.assert_allclose(speeds, np.arange(14.0, 17.01, 0.5))
+    real = np.array(out["real_parts"])
+    assert real.shape[0] == len(speeds)
+    assert real.shape[1] == 2 * len(out["modes"])
+    v_cr = out["V_cr"]
+    assert speeds[0] < v_cr < speeds[-1]
+    largest = real.max(axis=1)
+    assert np.all(largest[speeds < v_cr] < 0.0)
+    assert np.all(largest[speeds > v_cr] > 0.0)
+
+
+def test_sweep_critical_speed_equals_margin_at_table_node(model_path, loaded, capsys):
+    # theta = 45 deg is a node of the 0.1 deg table, where the table holds the same
+    # onset the sweep computes directly.
+    step = math.degrees(loaded.table.step)
+    assert abs(45.0 / step - round(45.0 / step)) < 1e-9
+    sweep = run_json(capsys, "sweep", model_path, "--theta", 45, "--speeds", "14:17:0.5")
+    margin = run_json(capsys, "margin", model_path, "--speed", 10, "--theta", 45)
+    assert sweep["modes"] == list(loaded.galerkin.labels)
+    assert sweep["V_cr"] == pytest.approx(margin["V_cr"], abs=1e-6)
+    assert sweep["beta_deg"] == pytest.approx(margin["beta_deg"], abs=1e-12)
+
+
+def test_sweep_mode_subset_reproduces_design_point_case(model_path, loaded, capsys):
+    cases = {tuple(c["modes"]): c["V_cr"] for c in loaded.design_point["cases"]}
+    assert loaded.design_point["theta_deg"] == 45.0
+    for modes in (("v1",), ("v1", "w2")):
+        out = run_json(capsys, "sweep", model_path, "--theta", 45, "--speeds", "10:20:5",
+                       "--modes", ",".join(modes))
+        assert out["modes"] == list(modes)
+        assert out["V_cr"] == pytest.approx(cases[modes], abs=1e-6)
+
+
+def test_sweep_outside_aero_validity_is_an_error(model_path):
+    result = run_cli("sweep", model_path, "--theta", 0, "--speeds", "1:2:1")
+    assert result.returncode == 2
+    assert result.stderr.startswith(ERROR_PREFIX)
+    assert "not assessed" in result.stderr
+
+
+# ---------------------------------------------------------------------------
+# calibrate
+
+
+def test_calibrate_provenance_command_reproduces_shipped_coefficients(tmp_path):
+    shipped = yaml.safe_load(SEED_AERO.read_text(encoding="utf-8"))
+    argv = shlex.split(shipped["provenance"]["command"])
+    assert argv[0] == "cable-gallop" and argv[1] == "calibrate"
+    k = argv.index("-o")
+    output = tmp_path / "calibrated.yaml"
+    argv[k + 1] = str(output)
+    result = run_cli(*argv[1:], cwd=REPO_ROOT)
+    assert result.returncode == 0, result.stderr
+    written = yaml.safe_load(output.read_text(encoding="utf-8"))
+    for key in ("cd", "cl", "beta_deg", "valid_beta_deg"):
+        np.testing.assert_allclose(written[key], shipped[key], rtol=0.0, atol=1e-9,
+                                   err_msg=key)
+    assert written["name"] == shipped["name"]
+    # The written file is a valid coefficient set.
+    aero = config.load_aero(output)
+    np.testing.assert_allclose(aero.drag, shipped["cd"], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(aero.lift, shipped["cl"], rtol=0.0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# user errors
+
+
+@pytest.fixture(scope="module")
+def bad_model_path(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("bad") / "garbage.json"
+    path.write_bytes(b"\x80\x04garbage, not a model\n")
+    return path
+
+
+USER_ERRORS = [
+    # (id, argv with {model}/{bad}/{tmp} placeholders, text expected in the message)
+    ("missing-cable-file", ["precompute", "{tmp}/absent.yaml", "-o", "{tmp}/m.json"],
+     "not found"),
+    ("bad-model-file", ["margin", "{bad}", "--speed", "10", "--theta", "45"],
+     "not a cable_gallop_ros model file"),
+    ("missing-model-file", ["margin", "{tmp}/absent.json", "--speed", "10", "--theta", "45"],
+     "not found"),
+    ("negative-speed", ["margin", "{model}", "--speed", "-1", "--theta", "45"], "--speed"),
+    ("nan-speed", ["margin", "{model}", "--speed", "nan", "--theta", "45"], "--speed"),
+    ("inf-speed", ["margin", "{model}", "--speed", "inf", "--theta", "45"], "--speed"),
+    ("theta-and-direction",
+     ["margin", "{model}", "--speed", "10", "--theta", "45", "--direction", "45"],
+     "not both"),
+    ("no-direction", ["margin", "{model}", "--speed", "10"], "--direction"),
+    ("nan-theta", ["margin", "{model}", "--speed", "10", "--theta", "nan"], "--theta"),
+    ("speeds-two-parts", ["sweep", "{model}", "--theta", "45", "--speeds", "14:17"],
+     "--speeds"),
+    ("speeds-not-numbers", ["sweep", "{model}", "--theta", "45", "--speeds", "a:b:c"],
+     "--speeds"),
+    ("speeds-reversed", ["sweep", "{model}", "--theta", "45", "--speeds", "17:14:0.5"],
+     "--speeds"),
+    ("speeds-zero-step", ["sweep", "{model}", "--theta", "45", "--speeds", "14:17:0"],
+     "--speeds"),
+    ("sweep-unknown-mode",
+     ["sweep", "{model}", "--theta", "45", "--speeds", "14:17:0.5", "--modes", "v1,x3"],
+     "unknown mode label 'x3'"),
+    ("sweep-mode-not-in-model",
+     ["sweep", "{model}", "--theta", "45", "--speeds", "14:17:0.5", "--modes", "v3"],
+     "not in this model"),
+    ("precompute-unknown-mode",
+     ["precompute", str(SEED_CABLE), "-o", "{tmp}/m.json", "--modes", "x1"],
+     "unknown mode label 'x1'"),
+    ("calibrate-unknowns-targets",
+     ["calibrate", str(SEED_CABLE), "--theta", "45", "--fix", "cd=0.3",
+      "--solve", "cl,cd_slope,cl_slope", "--target", "v1=16.1"],
+     "unknowns"),
+    ("calibrate-unknown-coefficient",
+     ["calibrate", str(SEED_CABLE), "--theta", "45", "--solve", "cm", "--target", "v1=16"],
+     "unknown coefficient 'cm'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [case[1:] for case in USER_ERRORS],
+    ids=[case[0] for case in USER_ERRORS],
+)
+def test_user_error_prints_one_line_and_exits_2(model_path, bad_model_path, tmp_path,
+                                               argv, expected):
+    args = [a.format(model=model_path, bad=bad_model_path, tmp=tmp_path) for a in argv]
+    result = run_cli(*args)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(ERROR_PREFIX)
+    assert expected in lines[0]
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_user_error_in_process_returns_2_with_message(model_path, capsys):
+    assert cli.main(["margin", str(model_path), "--speed", "-3", "--theta", "45"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith(ERROR_PREFIX)
+    assert captured.err.count("\n") == 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="bug (contract): argparse's own errors (e.g. --speed abc) print a usage block "
+    "and 'cable-gallop margin: error:', not the documented one line 'cable-gallop: error:'",
+)
+def test_unparsable_number_prints_one_error_line(model_path):
+    result = run_cli("margin", model_path, "--speed", "abc", "--theta", "45")
+    assert result.returncode == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(ERROR_PREFIX)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="bug: a scalar model.report_cases raises TypeError in config._model_settings, "
+    "which the CLI does not catch: traceback and exit status 1",
+)
+def test_report_cases_not_a_list_is_a_user_error(tmp_path):
+    text = SEED_CABLE.read_text(encoding="utf-8")
+    text = text.replace("aero: ../aero/seed_2c.yaml", f"aero: {SEED_AERO}")
+    text = text[: text.index("  report_cases:")] + "  report_cases: 5\n"
+    cable = tmp_path / "cable.yaml"
+    cable.write_text(text, encoding="utf-8")
+    result = run_cli("precompute", cable, "-o", tmp_path / "m.json")
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert result.stderr.startswith(ERROR_PREFIX)

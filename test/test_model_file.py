@@ -1,0 +1,520 @@
+"""The model file: JSON envelope, exact round trip, atomic and shared save, and clear
+ModelFileError messages for every kind of damaged, foreign or malformed file."""
+
+import copy
+import hashlib
+import json
+import math
+import os
+import pickle
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cable_gallop_ros import model_file
+from cable_gallop_ros.margin import MarginEvaluator
+from cable_gallop_ros.mechanics.directions import ASSESSED, OUTSIDE_AERO_DATA, STABLE_TO_LIMIT
+from cable_gallop_ros.model_file import ModelFileError, load_model, save_model
+
+ENVELOPE_KEYS = {"format", "schema_version", "sha256", "payload"}
+
+
+def _digest(payload: dict) -> str:
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def saved_path(seed_model, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("model") / "seed_2c.model.json"
+    save_model(seed_model, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def _envelope(saved_path) -> dict:
+    return json.loads(saved_path.read_text(encoding="utf-8"))
+
+
+@pytest.fixture
+def envelope(_envelope) -> dict:
+    """A private copy of the saved envelope, free to edit."""
+    return copy.deepcopy(_envelope)
+
+
+def _write_envelope(path: Path, envelope: dict, *, rehash: bool = True) -> Path:
+    if rehash:
+        envelope["sha256"] = _digest(envelope["payload"])
+    path.write_text(json.dumps(envelope), encoding="utf-8")
+    return path
+
+
+def _load_error(path: Path) -> str:
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    return str(info.value)
+
+
+def _first_index(status: list, code: int) -> int:
+    return status.index(code)
+
+
+# ---------------------------------------------------------------------------
+# Format and round trip
+
+
+def test_file_is_json_envelope_with_checksum_of_canonical_payload(saved_path):
+    envelope = json.loads(saved_path.read_text(encoding="utf-8"))
+    assert set(envelope) == ENVELOPE_KEYS
+    assert envelope["format"] == "cable_gallop_ros.model"
+    assert envelope["schema_version"] == 1
+    assert envelope["sha256"] == _digest(envelope["payload"])
+    assert isinstance(envelope["payload"], dict)
+
+
+def test_round_trip_reproduces_every_field_exactly(seed_model, saved_path):
+    loaded = load_model(saved_path)
+    m = seed_model
+    assert loaded.model_id == m.model_id
+    assert loaded.cable_name == m.cable_name
+    assert loaded.chord_bearing == m.chord_bearing
+    assert loaded.inclination == m.inclination
+    assert loaded.speed_factor == m.speed_factor
+
+    g, lg = m.galerkin, loaded.galerkin
+    assert lg.labels == g.labels
+    assert lg.aero_scale == g.aero_scale
+    for name in ("families", "frequencies", "mass", "stiffness", "structural_damping",
+                 "projection"):
+        np.testing.assert_array_equal(getattr(lg, name), getattr(g, name), err_msg=name)
+
+    a, la = m.aero, loaded.aero
+    assert la.name == a.name
+    assert la.valid_beta == a.valid_beta
+    assert la.provenance == a.provenance
+    for name in ("beta", "drag", "lift"):
+        np.testing.assert_array_equal(getattr(la, name), getattr(a, name), err_msg=name)
+
+    t, lt = m.table, loaded.table
+    assert lt.step == t.step
+    assert lt.max_speed == t.max_speed
+    for name in ("alpha", "beta", "status", "critical_speed", "damping_speeds",
+                 "damping_ratio"):
+        # assert_array_equal treats nan == nan (the not-assessed entries).
+        np.testing.assert_array_equal(getattr(lt, name), getattr(t, name), err_msg=name)
+
+    assert loaded.static == m.static
+    assert loaded.modes == m.modes
+    assert loaded.design_point == m.design_point
+    assert loaded.provenance == m.provenance
+
+
+def test_round_trip_keeps_not_assessed_and_stable_markers(seed_model, saved_path):
+    loaded = load_model(saved_path)
+    status = seed_model.table.status
+    assert np.any(status == OUTSIDE_AERO_DATA) and np.any(status == ASSESSED)
+    assert np.all(np.isnan(loaded.table.critical_speed[status == OUTSIDE_AERO_DATA]))
+    assert np.all(np.isfinite(loaded.table.critical_speed[status == ASSESSED]))
+
+
+def test_loaded_model_gives_same_margins_as_in_memory_model(seed_model, saved_path):
+    memory = MarginEvaluator(seed_model)
+    loaded = MarginEvaluator(load_model(saved_path))
+    theta = np.linspace(0.0, 2.0 * math.pi, 7201, endpoint=False)
+    speed = np.linspace(0.0, 70.0, theta.size)
+    a = memory.evaluate_batch(theta, speed)
+    b = loaded.evaluate_batch(theta, speed)
+    assert a["assessed"].any()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    for th, v in [(math.radians(45.0), 10.0), (math.radians(47.3), 15.0),
+                  (math.radians(135.0), 5.0), (0.0, 3.0)]:
+        one, two = memory.evaluate(th, v), loaded.evaluate(th, v)
+        np.testing.assert_array_equal(
+            [one.critical_speed, one.margin, one.utilization, one.damping_ratio],
+            [two.critical_speed, two.margin, two.utilization, two.damping_ratio],
+        )
+        assert one.assessed == two.assessed
+
+
+# ---------------------------------------------------------------------------
+# Saving
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_saved_file_mode_follows_umask_not_mkstemp(seed_model, tmp_path, umask):
+    path = tmp_path / "m.json"
+    previous = os.umask(umask)
+    try:
+        save_model(seed_model, path)
+    finally:
+        os.umask(previous)
+    mode = stat.S_IMODE(path.stat().st_mode)
+    assert mode == 0o666 & ~umask
+    if umask == 0o022:
+        assert mode & 0o044 == 0o044  # group and others can read it
+
+
+def test_save_leaves_no_temporary_file(seed_model, tmp_path):
+    path = tmp_path / "m.json"
+    save_model(seed_model, path)
+    save_model(seed_model, path)  # overwrite
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+
+
+def test_failed_save_keeps_old_file_and_removes_temporary(seed_model, tmp_path, monkeypatch):
+    path = tmp_path / "m.json"
+    save_model(seed_model, path)
+    before = path.read_bytes()
+
+    def failing_dump(obj, handle, **kwargs):
+        handle.write('{"format": "cable_gallop_ros.model", "payl')  # partly written
+        raise OSError("disk full")
+
+    monkeypatch.setattr(model_file.json, "dump", failing_dump)
+    with pytest.raises(OSError, match="disk full"):
+        save_model(seed_model, path)
+    monkeypatch.undo()
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+    assert load_model(path).model_id == seed_model.model_id
+
+
+def test_save_creates_missing_parent_directory(seed_model, tmp_path):
+    path = tmp_path / "a" / "b" / "m.json"
+    save_model(seed_model, path)
+    assert load_model(path).model_id == seed_model.model_id
+
+
+# ---------------------------------------------------------------------------
+# Files that are not model files
+
+
+def test_missing_file_is_reported_as_not_found(tmp_path):
+    path = tmp_path / "absent.json"
+    message = _load_error(path)
+    assert "not found" in message
+    assert str(path) in message
+
+
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"\x00\xff\xfe\x89PNG\r\n\x1a\n\x9c\x80garbage", b"not json at all\n"],
+    ids=["empty", "binary", "text"],
+)
+def test_non_json_file_is_rejected_as_not_a_model_file(tmp_path, content):
+    path = tmp_path / "m.json"
+    path.write_bytes(content)
+    message = _load_error(path)
+    assert str(path) in message
+    assert "not a cable_gallop_ros model file" in message
+    assert "precompute" in message
+
+
+@pytest.mark.parametrize("document", [{}, [], {"format": "other"}, "model"],
+                         ids=["empty-object", "list", "other-format", "string"])
+def test_json_that_is_not_a_model_is_rejected(tmp_path, document):
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(document), encoding="utf-8")
+    message = _load_error(path)
+    assert "not a cable_gallop_ros model file" in message
+
+
+@pytest.mark.parametrize("protocol", [0, pickle.DEFAULT_PROTOCOL])
+def test_pickle_file_is_rejected_as_not_a_model_file(tmp_path, protocol):
+    path = tmp_path / "m.pkl"
+    path.write_bytes(pickle.dumps({"format": "cable_gallop_ros.model", "schema_version": 1},
+                                  protocol=protocol))
+    message = _load_error(path)
+    assert "not a cable_gallop_ros model file" in message
+
+
+class _MakesMarkerWhenUnpickled:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.mkdir, (str(self.marker),))
+
+
+def test_pickle_file_is_never_unpickled(tmp_path, monkeypatch):
+    marker = tmp_path / "unpickled"
+    path = tmp_path / "m.pkl"
+    path.write_bytes(pickle.dumps(_MakesMarkerWhenUnpickled(marker)))
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("load_model must never unpickle")
+
+    monkeypatch.setattr(pickle, "loads", forbidden)
+    monkeypatch.setattr(pickle, "load", forbidden)
+    message = _load_error(path)
+    assert "not a cable_gallop_ros model file" in message
+    assert not marker.exists()
+
+
+def test_truncated_file_is_rejected(saved_path, tmp_path):
+    text = saved_path.read_bytes()
+    path = tmp_path / "m.json"
+    path.write_bytes(text[: len(text) // 2])
+    message = _load_error(path)
+    assert "not a cable_gallop_ros model file" in message
+
+
+# ---------------------------------------------------------------------------
+# Version and checksum
+
+
+@pytest.mark.parametrize("version", [2, 0, "1", None])
+def test_other_schema_version_is_rejected(envelope, tmp_path, version):
+    envelope["schema_version"] = version
+    path = _write_envelope(tmp_path / "m.json", envelope)  # checksum still right
+    message = _load_error(path)
+    assert f"schema version {version!r}" in message
+    assert "version 1" in message
+    assert "precompute" in message
+
+
+def test_changed_number_without_new_checksum_is_rejected(envelope, tmp_path):
+    envelope["payload"]["galerkin"]["mass"][0][0] *= 1.0000001
+    path = _write_envelope(tmp_path / "m.json", envelope, rehash=False)
+    message = _load_error(path)
+    assert "checksum mismatch" in message
+
+
+def test_edited_file_text_is_rejected_by_checksum(saved_path, tmp_path):
+    text = saved_path.read_text(encoding="utf-8")
+    old = '"speed_factor":1.6,'  # the payload field, not the provenance copy
+    assert text.count(old) == 1
+    path = tmp_path / "m.json"
+    path.write_text(text.replace(old, '"speed_factor":1.7,'), encoding="utf-8")
+    assert "checksum mismatch" in _load_error(path)
+
+
+def test_missing_checksum_is_rejected(envelope, tmp_path):
+    del envelope["sha256"]
+    path = _write_envelope(tmp_path / "m.json", envelope, rehash=False)
+    assert "checksum mismatch" in _load_error(path)
+
+
+def test_missing_payload_is_rejected(envelope, tmp_path):
+    del envelope["payload"]
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(envelope), encoding="utf-8")
+    assert "payload is missing" in _load_error(path)
+
+
+def test_non_finite_literal_in_payload_is_rejected(envelope, tmp_path):
+    envelope["payload"]["speed_factor"] = float("nan")
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(envelope), encoding="utf-8")  # writes the NaN literal
+    assert "non-finite" in _load_error(path)
+
+
+# ---------------------------------------------------------------------------
+# Missing and malformed fields (checksum recomputed: only the field is wrong)
+
+
+@pytest.mark.parametrize(
+    "field",
+    ["galerkin.mass", "galerkin.labels", "galerkin.aero_scale", "direction_table.status",
+     "direction_table.critical_speed", "static.H", "orientation.chord_bearing_deg",
+     "speed_factor", "model_id", "aero"],
+)
+def test_missing_field_is_named(envelope, tmp_path, field):
+    *parents, last = field.split(".")
+    node = envelope["payload"]
+    for part in parents:
+        node = node[part]
+    del node[last]
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert f"'{field}'" in message
+    assert "missing" in message
+
+
+def _set_mass(value):
+    def mutate(p):
+        p["galerkin"]["mass"][1][2] = value
+    return mutate
+
+
+def _mass_row_dropped(p):
+    p["galerkin"]["mass"] = p["galerkin"]["mass"][:-1]
+
+
+def _mass_ragged(p):
+    p["galerkin"]["mass"][0] = p["galerkin"]["mass"][0][:-1]
+
+
+def _mass_not_list(p):
+    p["galerkin"]["mass"] = 1.0
+
+
+def _aero_scale_text(p):
+    p["galerkin"]["aero_scale"] = "0.5"
+
+
+def _unknown_status(p):
+    status = p["direction_table"]["status"]
+    status[_first_index(status, ASSESSED)] = 7
+
+
+def _null_where_assessed(p):
+    table = p["direction_table"]
+    table["critical_speed"][_first_index(table["status"], ASSESSED)] = None
+
+
+def _number_where_not_assessed(p):
+    table = p["direction_table"]
+    table["critical_speed"][_first_index(table["status"], OUTSIDE_AERO_DATA)] = 12.0
+
+
+def _negative_critical(p):
+    table = p["direction_table"]
+    table["critical_speed"][_first_index(table["status"], ASSESSED)] = -1.0
+
+
+def _critical_text(p):
+    table = p["direction_table"]
+    table["critical_speed"][_first_index(table["status"], ASSESSED)] = "fast"
+
+
+def _step_not_dividing(p):
+    p["direction_table"]["step_deg"] = 0.7
+
+
+def _families_bad(p):
+    p["galerkin"]["families"][0] = 3
+
+
+def _inclination_90(p):
+    p["orientation"]["chord_inclination_deg"] = 90.0
+
+
+def _negative_speed_factor(p):
+    p["speed_factor"] = -1.6
+
+
+def _damping_rows_shifted(p):
+    p["direction_table"]["damping_rows"][0] += 1
+
+
+def _aero_cd_negative(p):
+    p["aero"]["cd"] = [-x for x in p["aero"]["cd"]]
+
+
+MALFORMED = [
+    ("mass-wrong-shape", _mass_row_dropped, "galerkin.mass", "shape"),
+    ("mass-ragged", _mass_ragged, "galerkin.mass", "numbers only"),
+    ("mass-string", _set_mass("abc"), "galerkin.mass", "numbers only"),
+    ("mass-null", _set_mass(None), "galerkin.mass", "finite"),
+    ("mass-not-list", _mass_not_list, "galerkin.mass", "wrong type"),
+    ("aero-scale-string", _aero_scale_text, "galerkin.aero_scale", "must be a number"),
+    ("unknown-status", _unknown_status, "direction_table.status", "unknown status code"),
+    ("null-critical-where-assessed", _null_where_assessed, "direction_table.critical_speed",
+     "disagrees with the status"),
+    ("critical-where-not-assessed", _number_where_not_assessed,
+     "direction_table.critical_speed", "disagrees with the status"),
+    ("negative-critical", _negative_critical, "direction_table.critical_speed", "positive"),
+    ("critical-string", _critical_text, "direction_table.critical_speed", "numbers only"),
+    ("step-not-dividing-360", _step_not_dividing, "direction_table.step_deg", "divide 360"),
+    ("unknown-family", _families_bad, "galerkin.families", "0 (v) or 1 (w)"),
+    ("inclination-90", _inclination_90, "orientation.chord_inclination_deg", "[0, 90)"),
+    ("negative-speed-factor", _negative_speed_factor, "speed_factor", "positive"),
+    ("damping-rows-shifted", _damping_rows_shifted, "direction_table.damping_rows",
+     "assessed directions"),
+]
+
+
+@pytest.mark.parametrize(
+    ("mutate", "field", "reason"),
+    [case[1:] for case in MALFORMED],
+    ids=[case[0] for case in MALFORMED],
+)
+def test_malformed_field_is_named_with_reason(envelope, tmp_path, mutate, field, reason):
+    mutate(envelope["payload"])
+    path = _write_envelope(tmp_path / "m.json", envelope)
+    message = _load_error(path)
+    assert str(path) in message
+    assert f"field '{field}'" in message
+    assert reason in message
+
+
+def test_invalid_embedded_aero_data_is_a_model_file_error(envelope, tmp_path):
+    _aero_cd_negative(envelope["payload"])
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert "(aero)" in message
+    assert "cd must stay positive" in message
+
+
+def test_unmodified_rehashed_envelope_loads(envelope, tmp_path, seed_model):
+    """Guards the tests above: rewriting with the helper alone keeps the file valid."""
+    loaded = load_model(_write_envelope(tmp_path / "m.json", envelope))
+    assert loaded.model_id == seed_model.model_id
+
+
+# ---------------------------------------------------------------------------
+# Known gaps in the validation (bugs): strict xfail until fixed
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=pytest.fail.Exception,
+    reason="bug: _Reader.array converts with np.array(raw, dtype=float), which accepts "
+    "numeric strings and booleans inside numeric arrays",
+)
+@pytest.mark.parametrize("value", ["1.5", True], ids=["numeric-string", "bool"])
+def test_mass_entry_that_is_not_a_json_number_is_rejected(envelope, tmp_path, value):
+    _set_mass(value)(envelope["payload"])
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert "field 'galerkin.mass'" in message
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=OverflowError,
+    reason="bug: an integer too large for a float (valid JSON) raises OverflowError from "
+    "float()/math.isfinite instead of ModelFileError (a traceback in the CLI)",
+)
+@pytest.mark.parametrize("where", ["aero_scale", "mass"])
+def test_huge_integer_is_a_model_file_error(envelope, tmp_path, where):
+    if where == "aero_scale":
+        envelope["payload"]["galerkin"]["aero_scale"] = 10**400
+    else:
+        _set_mass(10**400)(envelope["payload"])
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert f"galerkin.{where}" in message
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=pytest.fail.Exception,
+    reason="bug: critical_speed is checked against the status only for nan (not "
+    "assessed); 'stable to the limit' with a finite V_cr, or 'assessed' with \"inf\", "
+    "is accepted",
+)
+@pytest.mark.parametrize("case", ["stable-with-finite", "assessed-with-inf"])
+def test_critical_speed_inconsistent_with_stable_status_is_rejected(envelope, tmp_path,
+                                                                    case):
+    table = envelope["payload"]["direction_table"]
+    k = _first_index(table["status"], ASSESSED)
+    if case == "stable-with-finite":
+        table["status"][k] = STABLE_TO_LIMIT
+    else:
+        table["critical_speed"][k] = "inf"
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert "direction_table.critical_speed" in message
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=pytest.fail.Exception,
+    reason="bug: status codes are read as floats and truncated with astype(int), so 0.5 "
+    "is silently taken as 0 (assessed)",
+)
+def test_fractional_status_code_is_rejected(envelope, tmp_path):
+    table = envelope["payload"]["direction_table"]
+    table["status"][_first_index(table["status"], ASSESSED)] = 0.5
+    message = _load_error(_write_envelope(tmp_path / "m.json", envelope))
+    assert "direction_table.status" in message
