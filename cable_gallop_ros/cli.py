@@ -8,6 +8,7 @@ Every subcommand prints a human-readable report, or one JSON object with
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -45,6 +46,7 @@ from .model_file import (
     save_model,
     solve_cable,
 )
+from .wind_source import WindRecipe
 
 USER_ERRORS = (ConfigError, ModelFileError, CalibrationError, CableGeometryError, ValueError)
 
@@ -435,15 +437,111 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------
+# wind and demo (need rclpy)
+
+WIND_PRESETS = {"constant": 0.0, "ramp": 0.0, "turbulent": 0.1}
+
+
+def _recipe_from_args(args: argparse.Namespace) -> WindRecipe:
+    intensity = args.intensity if args.intensity is not None else WIND_PRESETS[args.mode]
+    speed_end = args.speed_end if args.mode == "ramp" and args.speed_end is not None else None
+    if args.mode == "ramp" and speed_end is None:
+        raise UserError("--mode ramp needs --speed-end")
+    return WindRecipe(
+        duration=args.duration,
+        rate=args.rate,
+        speed_start=args.speed,
+        speed_end=args.speed if speed_end is None else speed_end,
+        turbulence_intensity=intensity,
+        integral_time=args.integral_time,
+        direction_start=args.direction,
+        direction_end=args.direction if args.direction_end is None else args.direction_end,
+        direction_sigma_deg=args.direction_sigma,
+        seed=args.seed,
+    )
+
+
+def cmd_wind(args: argparse.Namespace) -> int:
+    recipe = _recipe_from_args(args)
+    import rclpy
+
+    from .ros_tools import publish_wind
+
+    rclpy.init()
+    node = rclpy.create_node("cable_gallop_wind")
+    try:
+        print(f"publishing {recipe.count} samples at {recipe.rate:g} Hz on "
+              f"{args.speed_topic} and {args.direction_topic}", file=sys.stderr)
+        sent = publish_wind(node, recipe, args.speed_topic, args.direction_topic, args.type)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"published {sent} speed and direction samples", file=sys.stderr)
+    return 0
+
+
+DEMO_STORM = WindRecipe(
+    duration=40.0,
+    rate=10.0,
+    speed_start=6.0,
+    speed_end=19.0,
+    turbulence_intensity=0.03,
+    integral_time=5.0,
+    direction_start=45.5,
+    direction_end=45.5,
+    direction_sigma_deg=0.1,
+    seed=7,
+)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .ros_tools import package_file, run_demo
+
+    config = load_cable(package_file("config/cables/seed_2c.yaml"))
+    model = build_model(config)
+    model_path = Path(args.output).resolve()
+    save_model(model, model_path)
+    print(f"# model of {config.name} written to {model_path}")
+    recipe = dataclasses.replace(DEMO_STORM, duration=args.duration)
+    print(f"# storm: mean speed {recipe.speed_start:g} -> {recipe.speed_end:g} m/s over "
+          f"{recipe.duration:g} s, wind from {recipe.direction_start:g} deg "
+          f"(theta {recipe.direction_start - math.degrees(config.chord_bearing) + 90:g} deg), "
+          f"turbulence {recipe.turbulence_intensity:.0%}")
+    summary = run_demo(model_path, recipe)
+    summary["model_id"] = model.model_id
+    if args.json:
+        _emit_json({k: _json_number(v) if isinstance(v, float) else v
+                    for k, v in summary.items()})
+        return 0
+    print("# summary")
+    print(f"#   margin messages received: {summary['margin_messages']} "
+          f"(wind samples sent: {summary['wind_samples']})")
+    print(f"#   least margin: {summary['least_margin']:.3f} m/s, peak utilisation "
+          f"{summary['peak_utilization']:.3f}")
+    for change in summary["level_changes"]:
+        print(f"#   level change: {change}")
+    print(f"#   final levels: {summary['final_levels']}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
 # entry point
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the one-line error format of every other user mistake."""
+
+    def error(self, message: str) -> None:
+        self.exit(2, f"cable-gallop: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cable-gallop",
         description="Dry-galloping stability of stay cables: precompute models, query margins.",
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
 
     p = sub.add_parser("precompute", help="build the model file of a stay")
     p.add_argument("cable", help="cable description (YAML)")
@@ -483,6 +581,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="coefficient file to write (YAML)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("wind", help="publish synthetic anemometer wind on ROS topics")
+    p.add_argument("--mode", choices=sorted(WIND_PRESETS), default="constant")
+    p.add_argument("--speed", type=float, default=10.0, help="mean speed (ramp start) [m/s]")
+    p.add_argument("--speed-end", type=float, help="ramp end speed [m/s]")
+    p.add_argument("--intensity", type=float, help="turbulence intensity sigma_u/mean [-]")
+    p.add_argument("--integral-time", type=float, default=10.0,
+                   help="turbulence integral time scale [s]")
+    p.add_argument("--direction", type=float, default=45.0,
+                   help="mean direction [deg], meteorological (from)")
+    p.add_argument("--direction-end", type=float, help="direction at the end (veer) [deg]")
+    p.add_argument("--direction-sigma", type=float, default=0.0,
+                   help="direction fluctuation std [deg]")
+    p.add_argument("--rate", type=float, default=20.0, help="sample rate [Hz]")
+    p.add_argument("--duration", type=float, default=60.0, help="length [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--speed-topic", default="/wind/speed")
+    p.add_argument("--direction-topic", default="/wind/direction")
+    p.add_argument("--type", choices=("Float64", "Float32"), default="Float64")
+    p.set_defaults(func=cmd_wind)
+
+    p = sub.add_parser("demo", help="run the monitor node on the paper's stay in a storm")
+    p.add_argument("-o", "--output", default="out/seed_2c.model.json",
+                   help="where to write the model file")
+    p.add_argument("--duration", type=float, default=DEMO_STORM.duration,
+                   help="storm length [s]")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_demo)
     return parser
 
 

@@ -34,6 +34,8 @@ def read_yaml_mapping(path: Path, what: str) -> dict:
         raise ConfigError(f"{what} file not found: {path}") from None
     except OSError as exc:
         raise ConfigError(f"cannot read {what} file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file (expected YAML)") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -346,7 +348,10 @@ def load_cable(path: str | Path, *, with_aero: bool = True) -> CableConfig:
     aero_path = None
     if with_aero and fields.has("aero"):
         aero_path = str((path.parent / fields.text("aero")).resolve())
-        aero = load_aero(aero_path)
+        try:
+            aero = load_aero(aero_path)
+        except ConfigError as exc:
+            raise fields.fail("aero", f"refers to unusable aerodynamic data: {exc}") from None
     elif with_aero:
         raise fields.fail("aero", "is required: path of the aerodynamic data file")
 
@@ -385,7 +390,12 @@ def _model_settings(fields: _Fields) -> ModelSettings:
     if abs(180.0 / step - round(180.0 / step)) > 1e-9:
         raise model.fail("direction_step_deg", f"= {step:g} deg must divide 180 deg evenly")
     cases = []
-    for k, case in enumerate(model.data.get("report_cases", [])):
+    raw_cases = model.data.get("report_cases", [])
+    if not isinstance(raw_cases, list):
+        raise model.fail("report_cases", "must be a list of mode-label lists, e.g. [[v1], [w2]]")
+    for k, case in enumerate(raw_cases):
+        if not isinstance(case, list):
+            raise model.fail(f"report_cases[{k}]", "must be a list of mode labels, e.g. [v1, w2]")
         try:
             cases.append(tuple(parse_mode_labels(case)))
         except (ValueError, AttributeError, TypeError) as exc:

@@ -25,6 +25,7 @@ from .mechanics.directions import OUTSIDE_AERO_DATA, STATUS_TEXT
 from .model_file import PrecomputedModel
 
 NOT_ASSESSED_REASON = STATUS_TEXT[OUTSIDE_AERO_DATA]
+NODE_SNAP = 1e-9  # in units of the table step
 
 
 @dataclass(frozen=True)
@@ -120,7 +121,7 @@ class MarginEvaluator:
         beta = math.asin(sin_t * self._cos_phi)
         alpha = math.atan2(sin_t * self._sin_phi, math.cos(theta))
         i, j, f = self._neighbours(theta)
-        if not (self._assessed[i] and self._assessed[j]):
+        if not (self._assessed[i] and (f == 0.0 or self._assessed[j])):
             nan = math.nan
             return Margin(theta, alpha, beta, nan, nan, nan, nan, False, NOT_ASSESSED_REASON)
         critical = self._critical_between(i, j, f)
@@ -139,20 +140,29 @@ class MarginEvaluator:
     def critical_speed_at(self, theta: float) -> float:
         """Interpolated V_cr [m/s] at theta [rad, in [0, 2 pi)]; nan where not assessed."""
         i, j, f = self._neighbours(theta)
-        if not (self._assessed[i] and self._assessed[j]):
+        if not (self._assessed[i] and (f == 0.0 or self._assessed[j])):
             return math.nan
         return self._critical_between(i, j, f)
 
     def _neighbours(self, theta: float) -> tuple[int, int, float]:
-        """Table nodes i, j = i + 1 (cyclic) around theta and the fraction f between them."""
+        """Table nodes i, j = i + 1 (cyclic) around theta and the fraction f between them.
+
+        theta / step is snapped to a node within NODE_SNAP, so an angle on a node (up
+        to rounding) reads that node exactly, and needs only that node assessed.
+        """
         x = theta / self._step
+        nearest = round(x)
+        if abs(x - nearest) < NODE_SNAP:
+            x = float(nearest)
         i = int(x)
         if i >= self._count:
-            i, x = self._count - 1, float(self._count - 1)
+            i, x = 0, 0.0
         return i, (i + 1 if i + 1 < self._count else 0), x - i
 
     def _critical_between(self, i: int, j: int, f: float) -> float:
         lo, hi = self._critical[i], self._critical[j]
+        if f == 0.0:
+            return lo
         if lo < math.inf and hi < math.inf:
             return lo + f * (hi - lo)
         return min(lo, hi)  # one side has no onset: keep the finite, lower one
@@ -197,8 +207,11 @@ class MarginEvaluator:
         if k >= self._speed_count - 1:
             k = self._speed_count - 2
         g = y - k
-        row_i, row_j = self._damping[i], self._damping[j]
+        row_i = self._damping[i]
         at_i = row_i[k] + g * (row_i[k + 1] - row_i[k])
+        if f == 0.0:
+            return at_i
+        row_j = self._damping[j]
         at_j = row_j[k] + g * (row_j[k + 1] - row_j[k])
         return at_i + f * (at_j - at_i)
 
@@ -223,22 +236,26 @@ class MarginEvaluator:
         beta = np.arcsin(sin_t * self._cos_phi)
         alpha = np.arctan2(sin_t * self._sin_phi, np.cos(safe_theta))
         x = safe_theta / self._step
-        i = np.minimum(x.astype(np.int64), self._count - 1)
-        x = np.where(x >= self._count, float(self._count - 1), x)
+        nearest = np.round(x)
+        x = np.where(np.abs(x - nearest) < NODE_SNAP, nearest, x)
+        x = np.where(x >= self._count, 0.0, x)
+        i = x.astype(np.int64)
         j = np.where(i + 1 < self._count, i + 1, 0)
-        assessed = self._assessed_array[i] & self._assessed_array[j] & valid_input
         f = x - i
+        assessed = self._assessed_array[i] & ((f == 0.0) | self._assessed_array[j]) & valid_input
         lo, hi = self._critical_array[i], self._critical_array[j]
         both_finite = (lo < np.inf) & (hi < np.inf)
         with np.errstate(invalid="ignore"):
             critical = np.where(both_finite, lo + f * (hi - lo), np.minimum(lo, hi))
+            critical = np.where(f == 0.0, lo, critical)
             y = safe_speed / self._speed_step
             k = np.minimum(y.astype(np.int64), self._speed_count - 2)
             g = y - k
             d = self._damping_array
             at_i = d[i, k] + g * (d[i, k + 1] - d[i, k])
             at_j = d[j, k] + g * (d[j, k + 1] - d[j, k])
-            damping = np.where(safe_speed > self._speed_top, np.nan, at_i + f * (at_j - at_i))
+            damping = np.where(f == 0.0, at_i, at_i + f * (at_j - at_i))
+            damping = np.where(safe_speed > self._speed_top, np.nan, damping)
             critical = np.where(assessed, critical, np.nan)
             margin = critical - speed
             utilization = speed / critical

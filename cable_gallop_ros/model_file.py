@@ -41,7 +41,13 @@ from .mechanics.directions import (
     DirectionTable,
     build_direction_table,
 )
-from .mechanics.galerkin import GalerkinModel, build_galerkin, mode_counts
+from .mechanics.galerkin import (
+    FAMILY_INDEX,
+    GalerkinModel,
+    build_galerkin,
+    mode_counts,
+    parse_mode_labels,
+)
 from .mechanics.modes import LinearModes, solve_modes
 from .mechanics.stability import StabilityProblem
 
@@ -341,41 +347,62 @@ class _Reader:
         if kind is float:
             if isinstance(node, bool) or not isinstance(node, (int, float)):
                 raise self.fail(field, f"must be a number, got {type(node).__name__}")
-            if not math.isfinite(node):
+            try:
+                value = float(node)
+            except OverflowError:
+                raise self.fail(field, "is too large for a float") from None
+            if not math.isfinite(value):
                 raise self.fail(field, "must be finite")
-            return float(node)
+            return value
         if not isinstance(node, kind):
             raise self.fail(field, f"has the wrong type {type(node).__name__}")
         return node
 
-    def array(self, data: dict, field: str, shape: tuple, allow_markers: bool = False
-              ) -> np.ndarray:
+    def array(self, data: dict, field: str, shape: tuple, allow_markers: bool = False,
+              integer: bool = False) -> np.ndarray:
+        """A nested list of JSON numbers as an array of ``shape`` (-1: any length).
+
+        With ``allow_markers``, null (nan) and "inf" are allowed; with ``integer``,
+        only whole numbers.
+        """
         raw = self.get(data, field, list)
+        numbers = self._numbers(raw, field, allow_markers, integer, depth=len(shape))
         try:
-            if allow_markers:
-                flat = [self._marker(v, field) for v in raw]
-                values = np.array(flat, dtype=float)
-            else:
-                values = np.array(raw, dtype=float)
-        except (TypeError, ValueError):
-            raise self.fail(field, "must hold numbers only") from None
+            values = np.array(numbers, dtype=float)
+        except ValueError:
+            raise self.fail(field, "has rows of unequal length") from None
         if values.shape != shape and not (
             len(shape) == len(values.shape)
             and all(s in (-1, v) for s, v in zip(shape, values.shape))
         ):
             raise self.fail(field, f"has shape {values.shape}, expected {shape}")
-        if not allow_markers and not np.all(np.isfinite(values)):
-            raise self.fail(field, "must hold finite numbers only")
         return values
 
-    def _marker(self, value, field: str) -> float:
-        if value is None:
-            return math.nan
-        if value == "inf":
-            return math.inf
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field, f"holds {value!r}, expected a number, null or \"inf\"")
-        return float(value)
+    def _numbers(self, raw, field: str, allow_markers: bool, integer: bool, depth: int):
+        if depth > 1:
+            if not all(isinstance(row, list) for row in raw):
+                raise self.fail(field, "must be a nested list (a matrix)")
+            return [self._numbers(row, field, allow_markers, integer, depth - 1) for row in raw]
+        out = []
+        for value in raw:
+            if allow_markers and value is None:
+                out.append(math.nan)
+            elif allow_markers and value == "inf":
+                out.append(math.inf)
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                expected = 'a number, null or "inf"' if allow_markers else "a number"
+                raise self.fail(field, f"holds {value!r}, expected {expected}")
+            else:
+                try:
+                    number = float(value)
+                except OverflowError:
+                    raise self.fail(field, "holds a number too large for a float") from None
+                if not math.isfinite(number):
+                    raise self.fail(field, "must hold finite numbers only")
+                if integer and number != round(number):
+                    raise self.fail(field, f"holds {value!r}, expected a whole number")
+                out.append(number)
+        return out
 
 
 def load_model(path: str | Path) -> PrecomputedModel:
@@ -426,11 +453,15 @@ def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
 
     labels = r.get(p, "galerkin.labels", list)
     n = len(labels)
-    if n == 0 or not all(isinstance(x, str) for x in labels):
-        raise r.fail("galerkin.labels", "must be a non-empty list of mode labels")
-    families = r.array(p, "galerkin.families", (n,)).astype(int)
-    if not np.all(np.isin(families, (0, 1))):
-        raise r.fail("galerkin.families", "must hold 0 (v) or 1 (w)")
+    try:
+        if n == 0 or not all(isinstance(x, str) for x in labels):
+            raise ValueError("empty")
+        parse_mode_labels(labels)
+    except ValueError:
+        raise r.fail("galerkin.labels", "must be a non-empty list of mode labels") from None
+    families = r.array(p, "galerkin.families", (n,), integer=True).astype(int)
+    if not np.array_equal(families, [FAMILY_INDEX[label[0]] for label in labels]):
+        raise r.fail("galerkin.families", "must be 0 for v modes and 1 for w modes")
     galerkin = GalerkinModel(
         labels=tuple(labels),
         families=families,
@@ -450,20 +481,26 @@ def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
     count = round(360.0 / step_deg) if step_deg > 0 else 0
     if count < 2 or abs(count * step_deg - 360.0) > 1e-6:
         raise r.fail("direction_table.step_deg", "must divide 360 deg")
-    status = r.array(p, "direction_table.status", (count,)).astype(int)
+    status = r.array(p, "direction_table.status", (count,), integer=True).astype(int)
     if not np.all(np.isin(status, (ASSESSED, OUTSIDE_AERO_DATA, STABLE_TO_LIMIT))):
         raise r.fail("direction_table.status", "holds an unknown status code")
     critical = r.array(p, "direction_table.critical_speed", (count,), allow_markers=True)
-    if np.any(np.isnan(critical) != (status == OUTSIDE_AERO_DATA)):
+    if np.any(np.isnan(critical) != (status == OUTSIDE_AERO_DATA)) or np.any(
+        np.isinf(critical) != (status == STABLE_TO_LIMIT)
+    ):
         raise r.fail("direction_table.critical_speed", "disagrees with the status codes")
     if np.any(critical[status == ASSESSED] <= 0.0):
         raise r.fail("direction_table.critical_speed", "must be positive where assessed")
     speeds = r.array(p, "direction_table.damping_speeds", (-1,))
-    rows = r.array(p, "direction_table.damping_rows", (-1,)).astype(int)
+    rows = r.array(p, "direction_table.damping_rows", (-1,), integer=True).astype(int)
     if not np.array_equal(rows, np.flatnonzero(status != OUTSIDE_AERO_DATA)):
         raise r.fail("direction_table.damping_rows", "must list the assessed directions")
-    if len(speeds) < 2 or speeds[0] != 0.0 or np.any(np.diff(speeds) <= 0.0):
-        raise r.fail("direction_table.damping_speeds", "must increase from 0")
+    if (len(speeds) < 2 or speeds[0] != 0.0 or np.any(np.diff(speeds) <= 0.0)
+            or not np.allclose(np.diff(speeds), speeds[1], rtol=1e-9, atol=0.0)):
+        raise r.fail("direction_table.damping_speeds", "must increase uniformly from 0")
+    max_speed = r.get(p, "direction_table.max_speed", float)
+    if max_speed <= 0.0:
+        raise r.fail("direction_table.max_speed", "must be positive")
     damping = np.full((count, len(speeds)), np.nan)
     if len(rows):
         damping[rows] = r.array(p, "direction_table.damping_ratio", (len(rows), len(speeds)))
@@ -473,7 +510,7 @@ def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
         beta=r.array(p, "direction_table.beta", (count,)),
         status=status,
         critical_speed=critical,
-        max_speed=r.get(p, "direction_table.max_speed", float),
+        max_speed=max_speed,
         damping_speeds=speeds,
         damping_ratio=damping,
     )

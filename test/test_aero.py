@@ -78,13 +78,6 @@ def test_theta_and_meteorological_direction_round_trip(bearing_deg):
     np.testing.assert_allclose(np.angle(np.exp(1j * (again - direction_in))), 0.0, atol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: np.mod(x, 2 pi) returns exactly 2 pi for tiny negative x, so "
-    "theta_from_direction/direction_from_theta can leave their documented [0, 2 pi) "
-    "range (e.g. wind from 5 deg, chord bearing 95 deg); MarginEvaluator.evaluate then "
-    "rejects the theta",
-)
 def test_theta_from_direction_stays_in_its_documented_range():
     theta = aero.theta_from_direction(np.radians(5.0), np.radians(95.0))
     assert 0.0 <= theta < 2 * np.pi

@@ -366,12 +366,6 @@ def test_user_error_in_process_returns_2_with_message(model_path, capsys):
     assert captured.err.count("\n") == 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="bug (contract): argparse's own errors (e.g. --speed abc) print a usage block "
-    "and 'cable-gallop margin: error:', not the documented one line 'cable-gallop: error:'",
-)
 def test_unparsable_number_prints_one_error_line(model_path):
     result = run_cli("margin", model_path, "--speed", "abc", "--theta", "45")
     assert result.returncode == 2
@@ -380,12 +374,6 @@ def test_unparsable_number_prints_one_error_line(model_path):
     assert lines[0].startswith(ERROR_PREFIX)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="bug: a scalar model.report_cases raises TypeError in config._model_settings, "
-    "which the CLI does not catch: traceback and exit status 1",
-)
 def test_report_cases_not_a_list_is_a_user_error(tmp_path):
     text = SEED_CABLE.read_text(encoding="utf-8")
     text = text.replace("aero: ../aero/seed_2c.yaml", f"aero: {SEED_AERO}")

@@ -131,12 +131,6 @@ def test_empty_file_is_rejected_as_not_a_mapping(tmp_path):
     assert "mapping" in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=UnicodeDecodeError,
-    reason="bug: read_yaml_mapping catches OSError but not UnicodeDecodeError, so a "
-    "non-UTF-8 file raises a raw UnicodeDecodeError instead of ConfigError",
-)
 def test_non_utf8_file_is_rejected_with_config_error(tmp_path):
     path = _write(tmp_path, b"\xff\xfe\x00\x80binary garbage\x9c")
     message = _load_error(path)
@@ -232,12 +226,6 @@ def test_bad_report_case_is_named_with_its_index(tmp_path):
     assert "unknown mode label 'q7'" in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="bug: _model_settings enumerates report_cases without checking it is a list; "
-    "a scalar raises a raw TypeError (a traceback in the CLI) instead of ConfigError",
-)
 def test_report_cases_not_a_list_is_rejected_with_config_error(tmp_path):
     replacement = _model_section_with("  report_cases: 5\n")
     message = _load_error(_write(tmp_path, _cable_text(replacement)))
@@ -266,12 +254,6 @@ def test_missing_aero_file_is_reported_with_its_path(tmp_path):
     assert str(absent) in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="bug: a missing aero file is reported by load_aero alone, without the cable "
-    "file or the field 'aero' that refer to it (config.py promises file and field)",
-)
 def test_missing_aero_file_message_names_the_cable_field(tmp_path):
     cable = _write(tmp_path, _cable_text(aero=tmp_path / "no_such_aero.yaml"))
     message = _load_error(cable)

@@ -406,9 +406,9 @@ def _aero_cd_negative(p):
 
 MALFORMED = [
     ("mass-wrong-shape", _mass_row_dropped, "galerkin.mass", "shape"),
-    ("mass-ragged", _mass_ragged, "galerkin.mass", "numbers only"),
-    ("mass-string", _set_mass("abc"), "galerkin.mass", "numbers only"),
-    ("mass-null", _set_mass(None), "galerkin.mass", "finite"),
+    ("mass-ragged", _mass_ragged, "galerkin.mass", "unequal length"),
+    ("mass-string", _set_mass("abc"), "galerkin.mass", "expected a number"),
+    ("mass-null", _set_mass(None), "galerkin.mass", "expected a number"),
     ("mass-not-list", _mass_not_list, "galerkin.mass", "wrong type"),
     ("aero-scale-string", _aero_scale_text, "galerkin.aero_scale", "must be a number"),
     ("unknown-status", _unknown_status, "direction_table.status", "unknown status code"),
@@ -417,9 +417,10 @@ MALFORMED = [
     ("critical-where-not-assessed", _number_where_not_assessed,
      "direction_table.critical_speed", "disagrees with the status"),
     ("negative-critical", _negative_critical, "direction_table.critical_speed", "positive"),
-    ("critical-string", _critical_text, "direction_table.critical_speed", "numbers only"),
+    ("critical-string", _critical_text, "direction_table.critical_speed",
+     'expected a number, null or "inf"'),
     ("step-not-dividing-360", _step_not_dividing, "direction_table.step_deg", "divide 360"),
-    ("unknown-family", _families_bad, "galerkin.families", "0 (v) or 1 (w)"),
+    ("unknown-family", _families_bad, "galerkin.families", "0 for v modes and 1 for w modes"),
     ("inclination-90", _inclination_90, "orientation.chord_inclination_deg", "[0, 90)"),
     ("negative-speed-factor", _negative_speed_factor, "speed_factor", "positive"),
     ("damping-rows-shifted", _damping_rows_shifted, "direction_table.damping_rows",
@@ -455,15 +456,9 @@ def test_unmodified_rehashed_envelope_loads(envelope, tmp_path, seed_model):
 
 
 # ---------------------------------------------------------------------------
-# Known gaps in the validation (bugs): strict xfail until fixed
+# Validation of values JSON allows but a model file must not hold
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=pytest.fail.Exception,
-    reason="bug: _Reader.array converts with np.array(raw, dtype=float), which accepts "
-    "numeric strings and booleans inside numeric arrays",
-)
 @pytest.mark.parametrize("value", ["1.5", True], ids=["numeric-string", "bool"])
 def test_mass_entry_that_is_not_a_json_number_is_rejected(envelope, tmp_path, value):
     _set_mass(value)(envelope["payload"])
@@ -471,12 +466,6 @@ def test_mass_entry_that_is_not_a_json_number_is_rejected(envelope, tmp_path, va
     assert "field 'galerkin.mass'" in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=OverflowError,
-    reason="bug: an integer too large for a float (valid JSON) raises OverflowError from "
-    "float()/math.isfinite instead of ModelFileError (a traceback in the CLI)",
-)
 @pytest.mark.parametrize("where", ["aero_scale", "mass"])
 def test_huge_integer_is_a_model_file_error(envelope, tmp_path, where):
     if where == "aero_scale":
@@ -487,13 +476,6 @@ def test_huge_integer_is_a_model_file_error(envelope, tmp_path, where):
     assert f"galerkin.{where}" in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=pytest.fail.Exception,
-    reason="bug: critical_speed is checked against the status only for nan (not "
-    "assessed); 'stable to the limit' with a finite V_cr, or 'assessed' with \"inf\", "
-    "is accepted",
-)
 @pytest.mark.parametrize("case", ["stable-with-finite", "assessed-with-inf"])
 def test_critical_speed_inconsistent_with_stable_status_is_rejected(envelope, tmp_path,
                                                                     case):
@@ -507,12 +489,6 @@ def test_critical_speed_inconsistent_with_stable_status_is_rejected(envelope, tm
     assert "direction_table.critical_speed" in message
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=pytest.fail.Exception,
-    reason="bug: status codes are read as floats and truncated with astype(int), so 0.5 "
-    "is silently taken as 0 (assessed)",
-)
 def test_fractional_status_code_is_rejected(envelope, tmp_path):
     table = envelope["payload"]["direction_table"]
     table["status"][_first_index(table["status"], ASSESSED)] = 0.5

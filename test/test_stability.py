@@ -287,12 +287,6 @@ def test_margin_on_table_nodes_equals_table_values(seed_model, evaluator):
         assert result.alpha == pytest.approx(table.alpha[k], abs=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: an assessed table node whose next neighbour is not assessed (last node of "
-    "an assessed run, theta = 50.3 deg) is reported not assessed at the node itself, "
-    "while its mirror node 129.7 deg is assessed",
-)
 def test_margin_at_every_assessed_table_node_is_assessed(seed_model, evaluator):
     table = seed_model.table
     for k in np.flatnonzero(table.assessed):

@@ -66,12 +66,18 @@ def theta_from_direction(direction_from: np.ndarray, chord_bearing: float) -> np
             clockwise from north).
         chord_bearing: plan bearing of the chord, lower to upper anchorage [rad].
     """
-    return np.mod(np.asarray(direction_from) - chord_bearing + np.pi / 2, 2 * np.pi)
+    return _wrap_angle(np.asarray(direction_from) - chord_bearing + np.pi / 2)
+
+
+def _wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angle in [0, 2 pi): np.mod can round a tiny negative number up to 2 pi itself."""
+    wrapped = np.mod(angle, 2 * np.pi)
+    return np.where(wrapped >= 2 * np.pi, 0.0, wrapped)
 
 
 def direction_from_theta(theta: np.ndarray, chord_bearing: float) -> np.ndarray:
     """Meteorological direction [rad] in [0, 2 pi) for the paper's angle theta [rad]."""
-    return np.mod(np.asarray(theta) + chord_bearing - np.pi / 2, 2 * np.pi)
+    return _wrap_angle(np.asarray(theta) + chord_bearing - np.pi / 2)
 
 
 def horizontal_wind_local(theta: np.ndarray, inclination: float) -> np.ndarray:
