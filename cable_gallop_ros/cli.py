@@ -344,6 +344,14 @@ def _parse_targets(items: list[str]) -> list[OnsetTarget]:
     return targets
 
 
+ROOT_CHOICES = {
+    "least-norm": "least Euclidean norm of the unknowns (slopes per radian)",
+    "coupled": "the root whose critical modes of the mixed v/w targets are most evenly "
+    "shared between in-plane and out-of-plane motion (mode_coupling: smaller family "
+    "share of |q|^2)",
+}
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     config = load_cable(args.cable, with_aero=False)
     theta = _theta_of(args, config.chord_bearing)
@@ -361,7 +369,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     _, in_plane, out_of_plane = solve_cable(config, labels)
     galerkin = galerkin_for(config, in_plane, out_of_plane, labels)
     result = calibrate(galerkin, alpha, beta, config.speed_factor, fixed, unknowns, targets,
-                       config.settings.max_speed)
+                       config.settings.max_speed, prefer=args.prefer)
     per_degree = {
         k: (v * math.pi / 180.0 if k.endswith("_slope") else v) for k, v in result.values.items()
     }
@@ -380,9 +388,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                      zip(targets, result.achieved)],
         "all_roots": [
             {k: (v * math.pi / 180.0 if k.endswith("_slope") else v) for k, v in sol.items()}
-            for sol in result.solutions
+            | {"mode_coupling": _json_number(c)}
+            for sol, c in zip(result.solutions, result.couplings)
         ],
-        "root_choice": "least Euclidean norm of the unknowns (slopes per radian)",
+        "prefer": args.prefer,
+        "root_choice": ROOT_CHOICES[args.prefer],
         "validity": f"linear in beta within +/- {args.half_width:g} deg of the calibration "
         "yaw angle; not to be extrapolated",
         "note": args.note or "",
@@ -429,8 +439,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for item in provenance["achieved"]:
         print(f"  V_cr {'+'.join(item['modes']):<10} = {item['V_cr']:.4f} m/s")
     if len(result.solutions) > 1:
-        print(f"  {len(result.solutions)} roots found; the least-norm one was kept "
-              "(all listed in the file's provenance)")
+        print(f"  {len(result.solutions)} roots found (all listed in the file's provenance); "
+              f"kept by {args.prefer}:")
+        for k, root in enumerate(provenance["all_roots"]):
+            text = "  ".join(f"{name} {root[name]: .5f}" for name in COEFFICIENT_NAMES)
+            coupling = root["mode_coupling"]
+            share = "" if coupling is None else f"  mode coupling {coupling:.3f}"
+            print(f"   {'*' if k == 0 else ' '} {text}{share}")
     if args.output:
         print(f"  written to {args.output}")
     return 0
@@ -576,6 +591,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="observed onset, e.g. v1=16.1 or v1+w2=15.7 (reference speed, m/s)")
     p.add_argument("--half-width", type=float, default=3.0,
                    help="validity half-width in yaw around the calibration angle [deg]")
+    p.add_argument("--prefer", choices=sorted(ROOT_CHOICES), default="least-norm",
+                   help="which root to keep when several reproduce the targets")
     p.add_argument("--name", help="name of the coefficient set")
     p.add_argument("--note", help="free text stored in the provenance")
     p.add_argument("-o", "--output", help="coefficient file to write (YAML)")

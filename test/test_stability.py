@@ -145,12 +145,6 @@ def test_critical_mode_has_both_in_plane_and_out_of_plane_parts(design):
     assert q[1] > 0.01  # the w2 part is present (coupled by the aerodynamic damping)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="paper Fig. 3c shows comparable v and w parts; with the calibrated set the "
-    "critical mode is ~97 % v1 (|q_w2| ~ 0.03): detuning omega_w2 - omega_v1 ~ 1e-3 is "
-    "an order above the aerodynamic cross damping C_a[w2, v1] ~ 6e-5",
-)
 def test_critical_mode_is_strongly_coupled_as_in_fig_3c(design):
     point, _ = _coupled_critical(design)
     q = np.abs(point.modal_vector)
@@ -161,7 +155,7 @@ def test_critical_mode_is_strongly_coupled_as_in_fig_3c(design):
 # Independent check of the eigen-analysis: time integration
 
 
-def _energy_slope(galerkin, config, matrix, beta, speed, t_end):
+def _energy_slope(galerkin, config, matrix, beta, speed, t_end, initial=None):
     """Fit d ln(E)/dt of the linear model integrated in time; E = q'Kq + q_dot'Mq_dot."""
     n = galerkin.size
     scale = (config.air_density * config.cable.diameter
@@ -173,8 +167,11 @@ def _energy_slope(galerkin, config, matrix, beta, speed, t_end):
     mass_inv = np.linalg.inv(galerkin.mass)
     state = np.block([[np.zeros((n, n)), np.eye(n)],
                       [-mass_inv @ galerkin.stiffness, -mass_inv @ damping]])
-    y0 = np.zeros(2 * n)
-    y0[0] = 1e-3  # v1 displaced: mostly the least damped (v1-like) mode
+    if initial is None:
+        y0 = np.zeros(2 * n)
+        y0[0] = 1e-3  # v1 displaced: excites both modes of the resonant pair
+    else:
+        y0 = 1e-3 * initial
     sol = solve_ivp(lambda t, y: state @ y, (0.0, t_end), y0, method="DOP853", rtol=1e-10,
                     atol=1e-18)
     assert sol.success
@@ -190,9 +187,18 @@ def test_time_integration_decays_below_and_grows_above_the_onset(design, factor)
     problem = design.problem(ALL_MODES)
     v_cr = problem.critical_point().speed
     speed = factor * v_cr
+    # From a plain v1 displacement the two modes of the resonant pair beat (their
+    # decay rates differ by ~1e-6), so only the sign of the trend is checked ...
     slope = _energy_slope(design.galerkin, design.config, design.matrix, design.beta, speed,
                           t_end=1.2e5)
-    expected = 2.0 * problem.eigenvalues(speed)[0].real.max()
+    assert np.sign(slope) == (1.0 if factor > 1 else -1.0)
+    # ... and the rate is checked from the least-damped mode shape: the integrator
+    # must reproduce exp(2 Re(lambda) t) for it without knowing lambda.
+    values, vectors = np.linalg.eig(problem.state_matrices(speed)[0])
+    lead = np.argmax(np.where(values.imag > 0, values.real, -np.inf))
+    slope = _energy_slope(design.galerkin, design.config, design.matrix, design.beta, speed,
+                          t_end=1.2e5, initial=vectors[:, lead].real)
+    expected = 2.0 * values[lead].real
     assert np.sign(slope) == (1.0 if factor > 1 else -1.0)
     assert slope == pytest.approx(expected, rel=0.05)
 
@@ -401,6 +407,7 @@ def test_calibration_reproduces_the_seed_coefficient_file(seed_config, design):
     result = calibration.calibrate(
         design.galerkin, float(alpha), float(beta), seed_config.speed_factor,
         dict(prov["fixed"]), list(prov["solved"]), _design_targets(prov),
+        prefer=prov["prefer"],
     )
     per_degree = math.pi / 180.0
     values = result.values
@@ -420,6 +427,27 @@ def test_calibration_reproduces_the_seed_coefficient_file(seed_config, design):
     np.testing.assert_allclose(table_slope, values["cd_slope"] * per_degree, rtol=1e-6)
     assert len(result.solutions) == len(prov["all_roots"])
     np.testing.assert_allclose(result.achieved, [t["V_cr"] for t in prov["targets"]], atol=1e-6)
+
+
+def test_calibration_roots_share_onsets_and_differ_in_mode_coupling(seed_config, design):
+    """Both roots of the seed calibration give the same onsets; only the critical mode
+    shape tells them apart, which is why the seed set is chosen by coupling."""
+    prov = seed_config.aero.provenance
+    theta = math.radians(prov["theta_deg"])
+    alpha, beta = aero.wind_angles(
+        aero.horizontal_wind_local(theta, seed_config.cable.chord_inclination))
+    fixed, unknowns = dict(prov["fixed"]), list(prov["solved"])
+    fixed = {k: v * 180.0 / math.pi if k.endswith("_slope") else v for k, v in fixed.items()}
+    by_norm = calibration.calibrate(design.galerkin, float(alpha), float(beta),
+                                    seed_config.speed_factor, fixed, unknowns,
+                                    _design_targets(prov), prefer="least-norm")
+    by_coupling = calibration.calibrate(design.galerkin, float(alpha), float(beta),
+                                        seed_config.speed_factor, fixed, unknowns,
+                                        _design_targets(prov), prefer="coupled")
+    assert len(by_norm.solutions) == 2
+    np.testing.assert_allclose(by_norm.achieved, by_coupling.achieved, atol=1e-6)
+    assert by_coupling.couplings[0] > 0.2 > by_norm.couplings[0]
+    assert by_coupling.values != by_norm.values
 
 
 @pytest.mark.parametrize(

@@ -8,13 +8,21 @@ each target mode set has its Hopf onset at its target reference speed V_k:
 
 followed by a check that V_k is the *first* crossing (the computed V_cr). The
 system can have several roots; all are found from a fixed set of starting
-points, and the one of least Euclidean norm of the unknowns (slopes per rad) is
-chosen: the smallest coefficients that explain the data.
+points and one is chosen by ``prefer``:
+
+- "least-norm": least Euclidean norm of the unknowns (slopes per rad), the
+  smallest coefficients that explain the data;
+- "coupled": the root whose critical modes of the targets mixing in-plane and
+  out-of-plane modes are most evenly shared between v and w (largest smaller
+  family share of |q|^2). Onset speeds alone cannot tell such roots apart (their
+  damping matrices can be transposes of each other, with the same eigenvalues);
+  an observed mode shape can.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,11 +55,14 @@ class CalibrationResult:
     Attributes:
         values: cd, cl, cd_slope, cl_slope (slopes per rad), fixed and solved.
         solutions: every distinct root found (same keys as ``values``), chosen first.
+        couplings: per solution, the smaller family share of the critical mode of the
+            mixed (v and w) targets, least over them; nan without mixed targets.
         achieved: V_cr of each target with the chosen values [m/s].
     """
 
     values: dict[str, float]
     solutions: list[dict[str, float]]
+    couplings: list[float]
     achieved: list[float]
 
 
@@ -64,6 +75,7 @@ def calibrate(
     unknowns: list[str],
     targets: list[OnsetTarget],
     max_speed: float = DEFAULT_MAX_SPEED,
+    prefer: str = "least-norm",
 ) -> CalibrationResult:
     """Solve ``unknowns`` so that each target's V_cr equals its speed.
 
@@ -74,7 +86,11 @@ def calibrate(
         fixed: known coefficients; any of the four not fixed nor unknown is 0.
         unknowns: names from ``COEFFICIENT_NAMES`` to solve for.
         targets: as many onset observations as unknowns.
+        max_speed: onset search limit [m/s].
+        prefer: root choice, "least-norm" or "coupled" (see the module docstring).
     """
+    if prefer not in ("least-norm", "coupled"):
+        raise CalibrationError(f"prefer must be 'least-norm' or 'coupled', got {prefer!r}")
     for name in list(fixed) + list(unknowns):
         if name not in COEFFICIENT_NAMES:
             raise CalibrationError(f"unknown coefficient {name!r}; use {COEFFICIENT_NAMES}")
@@ -127,10 +143,32 @@ def calibrate(
             "no coefficient set reproduces the targets; check the targets, the wind "
             "direction and the choice of unknowns"
         )
+    mixed = [k for k, m in enumerate(submodels) if len(set(m.families.tolist())) == 2]
+
+    def coupling(x: np.ndarray) -> float:
+        if not mixed:
+            return math.nan
+        shares = []
+        for k in mixed:
+            point = problems(x)[k].critical_point(max_speed)
+            q2 = np.abs(point.modal_vector) ** 2
+            family = submodels[k].families
+            shares.append(min(q2[family == 0].sum(), q2[family == 1].sum()) / q2.sum())
+        return float(min(shares))
+
     found.sort(key=lambda x: float(np.linalg.norm(x)))
+    couplings = [coupling(x) for x in found]
+    if prefer == "coupled":
+        if not mixed:
+            raise CalibrationError("prefer 'coupled' needs a target mixing v and w modes")
+        order = sorted(range(len(found)), key=lambda k: -couplings[k])
+        found = [found[k] for k in order]
+        couplings = [couplings[k] for k in order]
     solutions = [dict(zip(COEFFICIENT_NAMES, coefficients(x))) for x in found]
     achieved = _onsets(problems(found[0]), max_speed)
-    return CalibrationResult(values=solutions[0], solutions=solutions, achieved=achieved)
+    return CalibrationResult(
+        values=solutions[0], solutions=solutions, couplings=couplings, achieved=achieved
+    )
 
 
 def _onsets(problems: list[StabilityProblem], max_speed: float) -> list[float] | None:

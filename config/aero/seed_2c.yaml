@@ -15,11 +15,11 @@ cd:
 - 0.3484315072718776
 - 0.396863014543755
 cl:
-- 0.22579896493423893
-- 0.2170431903002755
-- 0.2082874156663121
-- 0.19953164103234866
-- 0.19077586639838526
+- -0.39950051447994883
+- -0.42837549235229205
+- -0.4572504702246352
+- -0.48612544809697844
+- -0.5150004259693215
 valid_beta_deg:
 - 27.000000000000004
 - 33.0
@@ -33,9 +33,9 @@ provenance:
   fixed:
     cd: 0.3
   solved:
-    cl: 0.2082874156663121
+    cl: -0.4572504702246352
     cd_slope: 0.03228767151458503
-    cl_slope: -0.005837183089308946
+    cl_slope: -0.019249985248228782
   slopes_unit: per degree of yaw
   targets:
   - modes:
@@ -51,30 +51,39 @@ provenance:
   achieved:
   - modes:
     - v1
-    V_cr: 16.09999999999999
+    V_cr: 16.100000000000016
   - modes:
     - w1
-    V_cr: 16.79999999999998
+    V_cr: 16.80000000000004
   - modes:
     - v1
     - w2
-    V_cr: 15.699999999999546
+    V_cr: 15.699999999999825
   all_roots:
-  - cd: 0.3
-    cl: 0.2082874156663121
-    cd_slope: 0.03228767151458503
-    cl_slope: -0.005837183089308946
   - cd: 0.3
     cl: -0.4572504702246352
     cd_slope: 0.03228767151458503
     cl_slope: -0.019249985248228782
-  root_choice: least Euclidean norm of the unknowns (slopes per radian)
+    mode_coupling: 0.3321036218970441
+  - cd: 0.3
+    cl: 0.2082874156663121
+    cd_slope: 0.03228767151458503
+    cl_slope: -0.005837183089308946
+    mode_coupling: 0.00105817006134366
+  prefer: coupled
+  root_choice: 'the root whose critical modes of the mixed v/w targets are most evenly
+    shared between in-plane and out-of-plane motion (mode_coupling: smaller family
+    share of |q|^2)'
   validity: linear in beta within +/- 3 deg of the calibration yaw angle; not to be
     extrapolated
   note: cd(30 deg) = 0.3 fixed (supercritical cylinder drag, Roshko 1961); targets
-    are the paper's single-mode and resonant two-mode onsets
+    are the paper's single-mode and resonant two-mode onsets; of the two roots, the
+    one whose (v1, w2) critical mode couples in-plane and out-of-plane motion as the
+    paper's Fig. 3c shows
   command: cable-gallop calibrate config/cables/seed_2c.yaml --theta 45 --fix cd=0.3
     --solve cl,cd_slope,cl_slope --target v1=16.1 --target w1=16.8 --target v1+w2=15.7
-    --half-width 3 --name seed_2c_calibrated --note 'cd(30 deg) = 0.3 fixed (supercritical
-    cylinder drag, Roshko 1961); targets are the paper'"'"'s single-mode and resonant
-    two-mode onsets' -o config/aero/seed_2c.yaml
+    --half-width 3 --prefer coupled --name seed_2c_calibrated --note 'cd(30 deg) =
+    0.3 fixed (supercritical cylinder drag, Roshko 1961); targets are the paper'"'"'s
+    single-mode and resonant two-mode onsets; of the two roots, the one whose (v1,
+    w2) critical mode couples in-plane and out-of-plane motion as the paper'"'"'s
+    Fig. 3c shows' -o config/aero/seed_2c.yaml
