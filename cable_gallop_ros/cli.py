@@ -294,6 +294,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         "real_parts": values.real.tolist(),
         "imag_parts": values.imag.tolist(),
         "V_cr": None if point is None else point.speed,
+        "critical_mode": None if point is None else critical_mode_summary(model, point),
     }
     if args.json:
         _emit_json(out)
@@ -308,7 +309,38 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  V = {v:8.3f} m/s  " + "  ".join(f"{x: .4e}" for x in shown))
     text = "none below the search limit" if point is None else f"{point.speed:.4f} m/s"
     print(f"  V_cr = {text}")
+    if point is not None:
+        mode = out["critical_mode"]
+        amplitudes = "  ".join(f"{k} {abs(complex(*v)):.3f}" for k, v in mode["amplitudes"].items())
+        print(f"  critical mode: eigenvalue {mode['eigenvalue'][0]:.3e} "
+              f"{mode['eigenvalue'][1]:+.5f}i; |q|: {amplitudes}; out-of-plane share "
+              f"{mode['out_of_plane_share']:.3f}")
     return 0
+
+
+def critical_mode_summary(model: PrecomputedModel, point) -> dict:
+    """The critical mode (paper Fig. 3c): modal amplitudes and v(s), w(s) on the nodes.
+
+    v(s) = sum over v modes q_j psi_j(s), w(s) likewise; complex, shown as real and
+    imaginary parts; normalised so |q| = 1 with the largest amplitude real.
+    """
+    nodes = np.asarray(model.modes["nodes"])
+    parts = {"v": np.zeros(len(nodes), complex), "w": np.zeros(len(nodes), complex)}
+    for label, q in zip(point.labels, point.modal_vector):
+        parts[label[0]] += q * np.asarray(model.modes[label]["shape"])
+    q2 = np.abs(point.modal_vector) ** 2
+    share = float(sum(x for label, x in zip(point.labels, q2) if label[0] == "w") / q2.sum())
+    return {
+        "eigenvalue": [point.eigenvalue.real, point.eigenvalue.imag],
+        "amplitudes": {label: [q.real, q.imag] for label, q in
+                       zip(point.labels, point.modal_vector)},
+        "out_of_plane_share": share,
+        "s": nodes.tolist(),
+        "v_real": parts["v"].real.tolist(),
+        "v_imag": parts["v"].imag.tolist(),
+        "w_real": parts["w"].real.tolist(),
+        "w_imag": parts["w"].imag.tolist(),
+    }
 
 
 # ---------------------------------------------------------------------------

@@ -255,6 +255,24 @@ def test_sweep_mode_subset_reproduces_design_point_case(model_path, loaded, caps
         assert out["V_cr"] == pytest.approx(cases[modes], abs=1e-6)
 
 
+def test_sweep_reports_the_critical_mode_shape_of_the_resonant_pair(model_path, loaded,
+                                                                   capsys):
+    out = run_json(capsys, "sweep", model_path, "--theta", 45, "--speeds", "15:16:0.5",
+                   "--modes", "v1,w2")
+    mode = out["critical_mode"]
+    q = {k: complex(*v) for k, v in mode["amplitudes"].items()}
+    assert sum(abs(x) ** 2 for x in q.values()) == pytest.approx(1.0)
+    assert abs(mode["eigenvalue"][0]) < 1e-9 * abs(mode["eigenvalue"][1])
+    assert mode["out_of_plane_share"] == pytest.approx(abs(q["w2"]) ** 2)
+    # v(s), w(s) are the modal sums over the model file's shapes (Fig. 3c data).
+    v = np.array(mode["v_real"]) + 1j * np.array(mode["v_imag"])
+    w = np.array(mode["w_real"]) + 1j * np.array(mode["w_imag"])
+    np.testing.assert_allclose(v, q["v1"] * np.array(loaded.modes["v1"]["shape"]), atol=1e-12)
+    np.testing.assert_allclose(w, q["w2"] * np.array(loaded.modes["w2"]["shape"]), atol=1e-12)
+    # The shipped coefficient set couples the pair (Fig. 3c): both parts are large.
+    assert 0.2 < mode["out_of_plane_share"] < 0.8
+
+
 def test_sweep_outside_aero_validity_is_an_error(model_path):
     result = run_cli("sweep", model_path, "--theta", 0, "--speeds", "1:2:1")
     assert result.returncode == 2
