@@ -16,6 +16,7 @@ reported as unknown (nan), never extrapolated.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -91,6 +92,13 @@ class MarginEvaluator:
         self._critical_array = np.asarray(table.critical_speed, dtype=float)
         self._assessed_array = np.asarray(table.assessed, dtype=bool)
         self._damping_array = np.asarray(table.damping_ratio, dtype=float)
+
+    def oriented(self, chord_bearing: float) -> MarginEvaluator:
+        """The same model's evaluator for a stay whose chord bearing is ``chord_bearing``
+        [rad]; shares the (large) lookup tables instead of rebuilding them."""
+        twin = copy.copy(self)
+        twin._bearing = chord_bearing
+        return twin
 
     # -- angles -------------------------------------------------------------
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .margin import MarginEvaluator
-from .model_file import ModelFileError, PrecomputedModel, load_model
+from .model_file import ModelFileError, load_model
 from .monitor import (
     REJECT_REASONS,
     Level,
@@ -146,7 +146,7 @@ def load_stays(names: list[str], stay_values: dict[str, dict]) -> list[StaySpec]
     names = [n for n in names if n]
     if not names:
         raise StartupError("parameter stay_names is empty: name at least one stay")
-    models: dict[str, PrecomputedModel] = {}
+    evaluators: dict[str, MarginEvaluator] = {}
     stays = []
     for name in names:
         values = stay_values[name]
@@ -154,19 +154,17 @@ def load_stays(names: list[str], stay_values: dict[str, dict]) -> list[StaySpec]
         if not path:
             raise StartupError(f"parameter stays.{name}.model_file is not set")
         resolved = str(Path(path).expanduser().resolve())
-        if resolved not in models:
+        if resolved not in evaluators:
             try:
-                models[resolved] = load_model(resolved)
+                evaluators[resolved] = MarginEvaluator(load_model(resolved))
             except ModelFileError as exc:
                 raise StartupError(f"stay {name}: {exc}") from None
-        model = models[resolved]
+        evaluator = evaluators[resolved]
         bearing = values["chord_bearing_deg"]
-        if bearing < 0.0:
-            chord_bearing = None
-        else:
+        if bearing >= 0.0:
             flip = 180.0 if values["lower_end"] == "second" else 0.0
-            chord_bearing = math.radians((bearing + flip) % 360.0)
-        stays.append(StaySpec(name, MarginEvaluator(model, chord_bearing)))
+            evaluator = evaluator.oriented(math.radians((bearing + flip) % 360.0))
+        stays.append(StaySpec(name, evaluator))
     return stays
 
 
