@@ -45,7 +45,7 @@ def run_relay() -> None:
     from rclpy.qos import qos_profile_sensor_data
     from std_msgs.msg import Float64
 
-    rclpy.init()
+    rclpy.init(args=sys.argv)
     node = rclpy.create_node("relay")
     out = node.create_publisher(Float64, "relay_out", 10)
     msg = Float64()
@@ -69,7 +69,7 @@ def run_flood(seconds: float) -> None:
     import rclpy
     from std_msgs.msg import Float64
 
-    rclpy.init()
+    rclpy.init(args=sys.argv)
     node = rclpy.create_node("flood")
     speed = node.create_publisher(Float64, "wind/speed", 10)
     direction = node.create_publisher(Float64, "wind/direction", 10)
@@ -146,7 +146,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--flood", type=float, help=argparse.SUPPRESS)
-    args = parser.parse_args()
+    args, _ros_args = parser.parse_known_args()
     if args.relay:
         run_relay()
         return

@@ -130,7 +130,8 @@ def validate_settings(s: MonitorSettings) -> list[str]:
     need(s.level_source in ("least", "mean"), "level_source must be 'least' or 'mean'")
     need(finite(s.warn_utilization) and 0.0 < s.warn_utilization < 1.0,
          "warn_utilization must lie in (0, 1)")
-    need(finite(s.hysteresis) and 0.0 <= s.hysteresis < s.warn_utilization,
+    need(finite(s.hysteresis) and finite(s.warn_utilization)
+         and 0.0 <= s.hysteresis < s.warn_utilization,
          "hysteresis must lie in [0, warn_utilization)")
     need(finite(s.stale_timeout) and 0.0 < s.stale_timeout <= 3600.0,
          "stale_timeout must lie in (0, 3600] s")
@@ -433,15 +434,19 @@ class WindMonitor:
         n = len(w.items)
         mean_cos, mean_sin = w.sum_cos / n, w.sum_sin / n
         resultant = math.hypot(mean_cos, mean_sin)
-        sigma = math.sqrt(-2.0 * math.log(resultant)) if 0.0 < resultant < 1.0 else (
-            0.0 if resultant >= 1.0 else math.pi
-        )
+        if resultant <= 0.0:
+            sigma = math.pi  # directions cancel: no mean direction
+        else:
+            spread = -2.0 * math.log(min(resultant, 1.0))
+            # R can come out an ulp below 1 for identical directions; that is no spread.
+            sigma = math.sqrt(spread) if spread > 1e-14 else 0.0
+        direction = math.atan2(mean_sin, mean_cos) % (2.0 * math.pi)
         measured = w.sum_speed / n
         return WindAverage(
             time_ns=t_ns,
             measured_speed=measured,
             reference_speed=measured * self.settings.speed_factor,
-            direction_from=math.atan2(mean_sin, mean_cos) % (2.0 * math.pi),
+            direction_from=0.0 if direction >= 2.0 * math.pi else direction,
             direction_sigma=sigma,
             samples=n,
         )

@@ -204,6 +204,7 @@ def _make_node_class():
         ParameterDescriptor,
         SetParametersResult,
     )
+    from rclpy.event_handler import PublisherEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import (
         DurabilityPolicy,
@@ -246,9 +247,14 @@ def _make_node_class():
             except ValueError as exc:
                 raise StartupError(f"invalid parameters: {exc}") from None
             self.monitor = WindMonitor(stays, settings)
+            # No QoS-event handlers on the per-stay outputs: each handler is a waitable
+            # the executor re-adds to its wait set on every spin, which with hundreds of
+            # stays costs more than the monitoring itself.
+            quiet = PublisherEventCallbacks(use_default_callbacks=False)
             self._stay_publishers = {
                 stay.name: {
-                    topic: self.create_publisher(Float64, f"{stay.name}/{topic}", 10)
+                    topic: self.create_publisher(Float64, f"{stay.name}/{topic}", 10,
+                                                 event_callbacks=quiet)
                     for topic in OUTPUT_TOPICS
                 }
                 for stay in stays
@@ -281,7 +287,12 @@ def _make_node_class():
 
         def _declare(self, name: str, spec: ParameterSpec):
             self._specs[name] = spec
-            return self.declare_parameter(name, spec.default, descriptor(name, spec)).value
+            value = self.declare_parameter(name, spec.default, descriptor(name, spec)).value
+            if spec.choices and value not in spec.choices:
+                raise StartupError(
+                    f"parameter {name} = {value!r} is not one of {', '.join(spec.choices)}"
+                )
+            return value
 
         def _values(self, overrides: dict | None = None) -> dict:
             values = {
@@ -493,7 +504,7 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
     status = 0
-    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     try:
         node = _make_node_class()()
@@ -501,6 +512,9 @@ def main(args: list[str] | None = None) -> int:
     except InvalidParameterTypeException as exc:
         print(f"gallop_monitor: error: parameter of the wrong type: {exc} "
               "(write 10.0, not 10, for a real-valued parameter)", file=sys.stderr)
+        status = 2
+    except InvalidParameterValueException as exc:
+        print(f"gallop_monitor: error: parameter out of range: {exc}", file=sys.stderr)
         status = 2
     except StartupError as exc:
         print(f"gallop_monitor: error: {exc}", file=sys.stderr)

@@ -58,7 +58,9 @@ class WindRecipe:
             (self.duration > 0.0, "duration must be > 0 s"),
             (0.0 < self.rate <= 1000.0, "rate must lie in (0, 1000] Hz"),
             (self.speed_start >= 0.0 and self.speed_end >= 0.0, "mean speeds must be >= 0"),
-            (self.ramp_duration is None or self.ramp_duration > 0.0, "ramp must be > 0 s"),
+            (self.ramp_duration is None
+             or (math.isfinite(self.ramp_duration) and self.ramp_duration > 0.0),
+             "ramp must be a finite number of seconds > 0"),
             (0.0 <= self.turbulence_intensity <= 1.0, "turbulence intensity must be in [0, 1]"),
             (self.integral_time > 0.0, "integral time must be > 0 s"),
             (0.0 <= self.direction_sigma_deg <= 90.0, "direction sigma must be in [0, 90] deg"),
@@ -107,4 +109,5 @@ def generate(recipe: WindRecipe) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     speed = np.maximum(mean * (1.0 + recipe.turbulence_intensity * speed_noise), 0.0)
     direction = recipe.direction_start + (recipe.direction_end - recipe.direction_start) * frac
     direction = np.mod(direction + recipe.direction_sigma_deg * direction_noise, 360.0)
+    direction = np.where(direction >= 360.0, 0.0, direction)  # mod rounds -tiny up to 360
     return t, speed, direction
