@@ -5,11 +5,12 @@ Run:  python benchmarks/bench_node.py [--seconds S]
 Every figure comes from real processes talking over DDS on a private domain
 (localhost discovery):
 
-1. throughput: a flood publisher sends wind pairs as fast as it can for S
-   seconds; the rate of output messages is counted for (a) a relay node that
-   subscribes to the speed and publishes one Float64 per message (baseline) and
-   (b) the monitor with one stay (its margin topic). Goal: (b) >= 70 % of (a).
-   The monitor's max_input_rate is set to its top (10 kHz) for this test.
+1. throughput: a publisher offers wind pairs (direction + speed) at a ladder of
+   rates for S seconds each; the sustained rate is the highest at which >= 95 %
+   of the pairs come out, for (a) a relay node that subscribes to the speed and
+   publishes one Float64 per message (baseline) and (b) the monitor with one stay
+   (its margin topic). Goal: (b) >= 70 % of (a). The monitor's max_input_rate is
+   set to its top (10 kHz) for this test.
 2. CPU: the monitor with 200 stays, fed 20 Hz wind for S seconds; CPU time of
    the node process over wall time. Goal: under half a core.
 3. latency: 50 Hz wind, time from publishing a speed message to receiving the
@@ -42,7 +43,7 @@ def run_relay() -> None:
     """The baseline node: subscribe to wind/speed, publish one Float64 per message."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from std_msgs.msg import Float64
 
     rclpy.init(args=sys.argv)
@@ -54,7 +55,10 @@ def run_relay() -> None:
         msg.data = incoming.data
         out.publish(msg)
 
-    node.create_subscription(Float64, "wind/speed", relay, qos_profile_sensor_data)
+    # The same input QoS as the monitor's (best effort, depth 50), so the comparison
+    # is of the nodes' work, not of their queues.
+    qos = QoSProfile(depth=50, reliability=qos_profile_sensor_data.reliability)
+    node.create_subscription(Float64, "wind/speed", relay, qos)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -64,8 +68,8 @@ def run_relay() -> None:
         rclpy.try_shutdown()
 
 
-def run_flood(seconds: float) -> None:
-    """Publish wind pairs as fast as possible for ``seconds``."""
+def run_flood(seconds: float, rate: float) -> None:
+    """Publish wind pairs at ``rate`` pairs/s for ``seconds``; print how many were sent."""
     import rclpy
     from std_msgs.msg import Float64
 
@@ -73,13 +77,16 @@ def run_flood(seconds: float) -> None:
     node = rclpy.create_node("flood")
     speed = node.create_publisher(Float64, "wind/speed", 10)
     direction = node.create_publisher(Float64, "wind/direction", 10)
-    time.sleep(1.0)  # discovery
-    end = time.monotonic() + seconds
+    time.sleep(1.5)  # discovery
+    start = time.monotonic()
     sent = 0
-    while time.monotonic() < end:
-        direction.publish(Float64(data=45.0))
-        speed.publish(Float64(data=10.0 + (sent % 100) * 0.01))
-        sent += 1
+    while (elapsed := time.monotonic() - start) < seconds:
+        due = int(elapsed * rate) + 1
+        while sent < due:
+            direction.publish(Float64(data=45.0))
+            speed.publish(Float64(data=10.0 + (sent % 100) * 0.01))
+            sent += 1
+        time.sleep(0.0005)
     print(sent, flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
@@ -119,26 +126,46 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / ticks
 
 
-def _count_outputs(node, topic: str, seconds: float, flood_cmd, env) -> tuple[float, int]:
+def _delivered_fraction(node, counter: list[int], flood_cmd: list[str], env: dict) -> float:
+    """Outputs counted in ``counter`` over the pairs one flood run sent."""
+    import rclpy
+
+    start_count = counter[0]
+    flood = _start(flood_cmd, env)
+    deadline = time.monotonic() + 60.0
+    while flood.poll() is None and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.005)
+    settle = time.monotonic() + 0.5
+    while time.monotonic() < settle:
+        rclpy.spin_once(node, timeout_sec=0.005)
+    sent = int(flood.stdout.read().strip() or 0)
+    return (counter[0] - start_count) / sent if sent else 0.0
+
+
+def _sustained_rate(node, topic: str, me: list[str], seconds: float, env: dict,
+                    rates: list[float]) -> tuple[float, list[tuple[float, float]]]:
+    """Highest offered rate [pairs/s] of ``rates`` delivered at >= 95 %."""
     import rclpy
     from std_msgs.msg import Float64
 
     counter = [0]
-    sub = node.create_subscription(Float64, topic, lambda _m: counter.__setitem__(
-        0, counter[0] + 1), 100)
-    flood = _start(flood_cmd, env)
-    first = None
-    deadline = time.monotonic() + seconds + 15.0
-    while flood.poll() is None and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-        if first is None and counter[0]:
-            first = (time.monotonic(), counter[0])
-    end = time.monotonic()
-    sent = int(flood.stdout.read().strip() or 0)
+    sub = node.create_subscription(
+        Float64, topic, lambda _m: counter.__setitem__(0, counter[0] + 1), 1000)
+    deadline = time.monotonic() + 10.0
+    while node.count_publishers(topic) == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.5)  # let the publisher match this subscription too
+    best, trace = 0.0, []
+    for rate in rates:
+        cmd = [*me, "--flood", str(seconds), "--rate", str(rate), "--ros-args", "-r",
+               "__ns:=/bench"]
+        fraction = _delivered_fraction(node, counter, cmd, env)
+        trace.append((rate, fraction))
+        if fraction < 0.95:
+            break
+        best = rate
     node.destroy_subscription(sub)
-    if first is None:
-        return 0.0, sent
-    return (counter[0] - first[1]) / max(end - first[0], 1e-9), sent
+    return best, trace
 
 
 def main() -> None:
@@ -146,12 +173,13 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--flood", type=float, help=argparse.SUPPRESS)
+    parser.add_argument("--rate", type=float, default=1000.0, help=argparse.SUPPRESS)
     args, _ros_args = parser.parse_known_args()
     if args.relay:
         run_relay()
         return
     if args.flood:
-        run_flood(args.flood)
+        run_flood(args.flood, args.rate)
         return
 
     env = _environment()
@@ -170,23 +198,28 @@ def main() -> None:
     me = [sys.executable, str(Path(__file__).resolve())]
     node_cmd = [sys.executable, "-m", "cable_gallop_ros.node", "--ros-args", "-r",
                 "__ns:=/bench", "--params-file"]
-    flood_cmd = [*me, "--flood", str(args.seconds), "--ros-args", "-r", "__ns:=/bench"]
 
-    # 1. throughput
+    # 1. throughput: offered load ladder, highest rate delivered at >= 95 %
+    rates = [round(500.0 * 1.2**k, -1) for k in range(14)]  # 500 .. 4460 pairs/s
     relay = _start([*me, "--relay", "--ros-args", "-r", "__ns:=/bench"], env)
     time.sleep(1.0)
-    relay_rate, relay_sent = _count_outputs(listener, "/bench/relay_out", args.seconds,
-                                            flood_cmd, env)
+    relay_rate, relay_trace = _sustained_rate(listener, "/bench/relay_out", me, args.seconds,
+                                              env, rates)
     _stop(relay)
     monitor = _start([*node_cmd, str(_params_file(folder, model, 1, 10000.0))], env)
     time.sleep(1.5)
-    monitor_rate, monitor_sent = _count_outputs(listener, "/bench/stay000/margin",
-                                                args.seconds, flood_cmd, env)
+    monitor_rate, monitor_trace = _sustained_rate(listener, "/bench/stay000/margin", me,
+                                                  args.seconds, env, rates)
     _stop(monitor)
-    print(f"throughput: relay {relay_rate:8.0f} msg/s (flood sent {relay_sent / args.seconds:.0f}"
-          f"/s), monitor 1 stay {monitor_rate:8.0f} msg/s (flood sent "
-          f"{monitor_sent / args.seconds:.0f}/s): ratio {monitor_rate / relay_rate:.2f} "
-          "(goal >= 0.70)")
+
+    def show(trace):
+        return ", ".join(f"{r:.0f}: {f:.0%}" for r, f in trace)
+
+    print(f"throughput (pairs/s offered: fraction delivered) relay [{show(relay_trace)}]")
+    print(f"                                                 monitor [{show(monitor_trace)}]")
+    ratio = monitor_rate / relay_rate if relay_rate else float("nan")
+    print(f"throughput: sustained relay {relay_rate:.0f}/s, monitor with 1 stay "
+          f"{monitor_rate:.0f}/s: ratio {ratio:.2f} (goal >= 0.70)")
 
     # 2. CPU with 200 stays at 20 Hz, and 3. latency at 50 Hz (one stay)
     from std_msgs.msg import Float64

@@ -8,7 +8,7 @@ code on the same sequence of (time, value) events.
 Pipeline for each accepted speed sample at time t:
 
 1. validate speed and direction samples (finite, in range, in time order, not
-   faster than ``max_input_rate``); rejects are counted by reason and dropped;
+   not above ``max_input_rate`` on average); rejects are counted by reason and dropped;
 2. pair the speed with the latest direction no older than ``max_skew``;
 3. average the pairs of the last ``window`` seconds: speed as a plain mean,
    direction as a unit-vector (circular) mean with circular standard deviation
@@ -81,7 +81,8 @@ class MonitorSettings:
         warn_utilization: WARN at or above this V/V_cr; ERROR at or above 1.
         hysteresis: a level falls only when V/V_cr drops this far below its threshold.
         stale_timeout: STALE after this long without an accepted pair [s].
-        max_input_rate: samples of one sensor closer than 1/rate are dropped [Hz].
+        max_input_rate: largest sustained rate of one sensor [Hz]; a token bucket
+            admits short bursts (half a second's worth) and drops the excess.
         speed_limit: readings above this are rejected as implausible [m/s].
         speed_factor: V = speed_factor * measured mean speed.
         not_assessed_level: diagnostic level shown for NOT_ASSESSED ("OK" or "WARN").
@@ -262,6 +263,31 @@ def next_level(previous: Level, utilization: float, warn: float, band: float) ->
     return raw
 
 
+class _RateLimiter:
+    """Token bucket: ``rate`` samples per second on average, bursts of ``capacity``.
+
+    A bucket rather than a minimum gap, because the node stamps samples when their
+    callback runs: a short backlog arrives with gaps of microseconds and must pass.
+    """
+
+    BURST_SECONDS = 0.5
+
+    def __init__(self, rate: float) -> None:
+        self.rate_per_ns = rate / NS_PER_S
+        self.capacity = max(1.0, rate * self.BURST_SECONDS)
+        self.tokens = self.capacity
+        self.last_ns: int | None = None
+
+    def admit(self, t_ns: int) -> bool:
+        if self.last_ns is not None:
+            self.tokens = min(self.capacity, self.tokens + (t_ns - self.last_ns) * self.rate_per_ns)
+        self.last_ns = t_ns
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        return False
+
+
 class _Window:
     """Pairs of the last ``window`` ns with running sums (periodically re-summed)."""
 
@@ -329,7 +355,8 @@ class WindMonitor:
         self._window.window_ns = int(round(settings.window * NS_PER_S))
         self._skew_ns = int(round(settings.max_skew * NS_PER_S))
         self._stale_ns = int(round(settings.stale_timeout * NS_PER_S))
-        self._min_gap_ns = int(NS_PER_S / settings.max_input_rate)
+        self._speed_limiter = _RateLimiter(settings.max_input_rate)
+        self._direction_limiter = _RateLimiter(settings.max_input_rate)
         self._to_rad = math.pi / 180.0 if settings.direction_units == "deg" else 1.0
         self._direction_top = 360.0 if settings.direction_units == "deg" else 2.0 * math.pi
         self._offset = math.radians(settings.heading_offset_deg) + (
@@ -343,16 +370,16 @@ class WindMonitor:
         self.stats.last_reject_reason = reason
         self.stats.last_reject_ns = t_ns
 
-    def _in_order(self, t_ns: int, value: float, last: tuple[int, float] | None) -> bool:
-        if last is None:
-            return True
-        if t_ns < last[0]:
-            self._reject(t_ns, "out_of_order")
-            return False
-        if t_ns == last[0] and value == last[1]:
-            self._reject(t_ns, "duplicate")
-            return False
-        if t_ns - last[0] < self._min_gap_ns:
+    def _in_order(self, t_ns: int, value: float, last: tuple[int, float] | None,
+                  limiter: _RateLimiter) -> bool:
+        if last is not None:
+            if t_ns < last[0]:
+                self._reject(t_ns, "out_of_order")
+                return False
+            if t_ns == last[0] and value == last[1]:
+                self._reject(t_ns, "duplicate")
+                return False
+        if not limiter.admit(t_ns):
             self._reject(t_ns, "rate_limited")
             return False
         return True
@@ -370,7 +397,7 @@ class WindMonitor:
             return False
         last = self._last_direction
         raw_last = None if last is None else (last[0], self._raw_direction)
-        if not self._in_order(t_ns, value, raw_last):
+        if not self._in_order(t_ns, value, raw_last, self._direction_limiter):
             return False
         self._raw_direction = value
         direction = (value * self._to_rad + self._offset) % (2.0 * math.pi)
@@ -389,7 +416,7 @@ class WindMonitor:
         if value > self.settings.speed_limit:
             self._reject(t_ns, "speed_above_limit")
             return None
-        if not self._in_order(t_ns, value, self._last_speed):
+        if not self._in_order(t_ns, value, self._last_speed, self._speed_limiter):
             return None
         self._last_speed = (t_ns, value)
         self.stats.accepted_speed += 1

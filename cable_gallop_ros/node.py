@@ -102,6 +102,8 @@ OTHER_PARAMETERS = {
     "direction_topic": ParameterSpec("wind/direction", "wind direction topic", read_only=True),
     "input_type": ParameterSpec("Float64", "message type of both inputs",
                                 choices=("Float64", "Float32"), read_only=True),
+    "input_queue_depth": ParameterSpec(50, "history depth of the input subscriptions",
+                                       1, 10000, read_only=True),
     "diagnostics_period": ParameterSpec(1.0, "period of /diagnostics [s]", 0.05, 60.0,
                                         read_only=True),
     "hardware_id": ParameterSpec("anemometer", "hardware_id of the anemometer status",
@@ -201,10 +203,11 @@ def _make_node_class():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rcl_interfaces.msg import (
         FloatingPointRange,
+        IntegerRange,
         ParameterDescriptor,
         SetParametersResult,
     )
-    from rclpy.event_handler import PublisherEventCallbacks
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import (
         DurabilityPolicy,
@@ -222,6 +225,10 @@ def _make_node_class():
         if spec.low is not None and isinstance(spec.default, float):
             d.floating_point_range = [
                 FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+            ]
+        elif spec.low is not None and isinstance(spec.default, int):
+            d.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
             ]
         return d
 
@@ -247,8 +254,8 @@ def _make_node_class():
             except ValueError as exc:
                 raise StartupError(f"invalid parameters: {exc}") from None
             self.monitor = WindMonitor(stays, settings)
-            # No QoS-event handlers on the per-stay outputs: each handler is a waitable
-            # the executor re-adds to its wait set on every spin, which with hundreds of
+            # No QoS-event handlers on the outputs: each handler is a waitable the
+            # executor re-adds to its wait set on every spin, which with hundreds of
             # stays costs more than the monitoring itself.
             quiet = PublisherEventCallbacks(use_default_callbacks=False)
             self._stay_publishers = {
@@ -259,18 +266,35 @@ def _make_node_class():
                 }
                 for stay in stays
             }
-            self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
+                                                      event_callbacks=quiet)
             latched = QoSProfile(
                 depth=1,
                 reliability=ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL,
             )
-            self._alerts = self.create_publisher(String, "alerts", latched)
+            self._alerts = self.create_publisher(String, "alerts", latched,
+                                                 event_callbacks=quiet)
+            # Sensor-data QoS (best effort, volatile) with a deeper history than its
+            # default of 5: the executor takes messages in batches, and 5 drops samples
+            # at a few hundred Hz.
+            self._input_qos = QoSProfile(
+                depth=self.get_parameter("input_queue_depth").value,
+                reliability=qos_profile_sensor_data.reliability,
+                durability=qos_profile_sensor_data.durability,
+                history=qos_profile_sensor_data.history,
+            )
             msg_type = Float64 if self.get_parameter("input_type").value == "Float64" else Float32
+            # Inputs keep one QoS-event handler: a sensor publishing with incompatible
+            # QoS is an integration fault worth a warning.
+            inputs = SubscriptionEventCallbacks(
+                incompatible_qos=self._incompatible_input_qos, use_default_callbacks=False
+            )
             self.create_subscription(msg_type, self.get_parameter("speed_topic").value,
-                                     self._on_speed, qos_profile_sensor_data)
+                                     self._on_speed, self._input_qos, event_callbacks=inputs)
             self.create_subscription(msg_type, self.get_parameter("direction_topic").value,
-                                     self._on_direction, qos_profile_sensor_data)
+                                     self._on_direction, self._input_qos,
+                                     event_callbacks=inputs)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             period = self.get_parameter("diagnostics_period").value
             self.create_timer(period, self._on_timer)
@@ -281,6 +305,12 @@ def _make_node_class():
                 f"({', '.join(s.name for s in stays[:5])}{', ...' if len(stays) > 5 else ''}) "
                 f"from {self.get_parameter('speed_topic').value} and "
                 f"{self.get_parameter('direction_topic').value}"
+            )
+
+        def _incompatible_input_qos(self, event) -> None:
+            self.get_logger().warning(
+                "a wind publisher offers QoS incompatible with the monitor's best-effort "
+                f"inputs (policy {event.last_policy_kind}); its messages are not received"
             )
 
         # -- parameters -------------------------------------------------------

@@ -12,6 +12,7 @@
     speed_topic: wind/speed
     direction_topic: wind/direction
     input_type: Float64
+    input_queue_depth: 50    # history of the best-effort input subscriptions
     direction_units: deg
     direction_convention: from
     heading_offset_deg: 0.0

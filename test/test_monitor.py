@@ -745,9 +745,6 @@ BAD_EVENTS = [
     ("dir_out_of_order", "deg", lambda t, v, d: ("d", t - 1, 30.0), "out_of_order"),
     ("speed_duplicate", "deg", lambda t, v, d: ("s", t, v), "duplicate"),
     ("dir_duplicate", "rad", lambda t, v, d: ("d", t, d), "duplicate"),
-    ("speed_rate_limited", "deg", lambda t, v, d: ("s", t + 4 * MS, 13.0), "rate_limited"),
-    ("speed_same_time_new_value", "deg", lambda t, v, d: ("s", t, v + 1.0), "rate_limited"),
-    ("dir_rate_limited", "deg", lambda t, v, d: ("d", t + 5 * MS - 1, 47.0), "rate_limited"),
 ]
 
 
@@ -856,3 +853,48 @@ def test_reconfigure_keeps_window_samples(seed_model, evaluator):
     mon.reconfigure(dataclasses.replace(mon.settings, window=0.1))
     u = feed(mon, 6 * 50 * MS, 0.7 * v_cr, D_IN)
     assert u.wind.samples == 3
+
+
+# -- rate limiting (token bucket) ---------------------------------------------------------
+
+
+def test_burst_beyond_the_bucket_is_rate_limited_and_counted(seed_model):
+    rate = 10.0  # Hz: the bucket holds rate * 0.5 s = 5 samples
+    mon = make_monitor(seed_model, max_input_rate=rate)
+    mon.on_direction(0, D_IN)
+    accepted = sum(mon.on_speed(k * MS, 10.0 + 0.01 * k) is not None for k in range(20))
+    assert accepted == 5
+    assert mon.stats.rejected["rate_limited"] == 15
+    assert mon.stats.accepted_speed == 5
+
+
+def test_sustained_flood_is_admitted_at_the_max_input_rate(seed_model):
+    rate = 20.0
+    mon = make_monitor(seed_model, max_input_rate=rate)
+    seconds, offered = 10.0, 4 * rate
+    for k in range(int(seconds * offered)):
+        t = int(k * NS_PER_S / offered)
+        mon.on_direction(t, D_IN + 0.001 * (k % 7))
+        mon.on_speed(t, 10.0 + 0.001 * (k % 5))
+    # the full bucket, then one sample per 1/rate seconds
+    expected = rate * 0.5 + rate * seconds
+    assert abs(mon.stats.accepted_speed - expected) <= 2
+    assert mon.stats.rejected["rate_limited"] > 0
+
+
+def test_backlog_of_closely_stamped_samples_passes(seed_model):
+    """A node busy for a moment stamps queued samples microseconds apart: still data."""
+    mon = make_monitor(seed_model, max_input_rate=200.0)
+    mon.on_direction(0, D_IN)
+    results = [mon.on_speed(k * 1000, 10.0 + 0.1 * k) for k in range(5)]  # 1 us apart
+    assert all(r is not None for r in results)
+    assert mon.stats.rejected_total == 0
+
+
+def test_same_time_with_a_new_value_is_accepted_not_a_duplicate(seed_model):
+    mon = make_monitor(seed_model)
+    mon.on_direction(0, D_IN)
+    assert mon.on_speed(5 * MS, 10.0) is not None
+    assert mon.on_speed(5 * MS, 11.0) is not None
+    assert mon.on_speed(5 * MS, 11.0) is None
+    assert mon.stats.rejected["duplicate"] == 1

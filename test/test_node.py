@@ -360,11 +360,14 @@ def test_bad_input_is_counted_and_node_keeps_answering(shared, probe, cli_margin
     assert status.level == WARN and status.message.startswith("receiving; rejecting input")
 
     before = counters(diag)["rate_limited"]
-    for _ in range(3):  # 200 pairs as fast as possible: far above max_input_rate (200 Hz)
-        for _ in range(200):
+    # A burst at ~10x max_input_rate (200 Hz) for longer than its half-second bucket:
+    # the excess is dropped and counted.
+    deadline = time.monotonic() + 4.0
+    while time.monotonic() < deadline and counters(diag)["rate_limited"] <= before:
+        for _ in range(20):
             wind.send(SPEED, DIRECTION)
-        if probe.spin_until(lambda: counters(diag)["rate_limited"] > before, 2.0):
-            break
+            time.sleep(0.0005)
+        probe.spin_until(lambda: False, 0.001)
     assert counters(diag)["rate_limited"] > before
 
     before = counters(diag)["unpaired"]  # direction sensor silent: speeds only
