@@ -78,7 +78,8 @@ SETTINGS_PARAMETERS = {
                                 0.0, 0.5),
     "stale_timeout": ParameterSpec(5.0, "STALE after this long without valid wind [s]",
                                    0.01, 3600.0),
-    "max_input_rate": ParameterSpec(200.0, "faster samples of one sensor are dropped [Hz]",
+    "max_input_rate": ParameterSpec(200.0, "largest sustained rate of one sensor [Hz]; "
+                                    "bursts of half a second pass, the excess is dropped",
                                     0.1, 10000.0),
     "speed_limit": ParameterSpec(100.0, "readings above this are rejected [m/s]", 1.0, 200.0),
     "not_assessed_level": ParameterSpec("WARN", "diagnostic level shown when not assessed",
