@@ -48,7 +48,8 @@ from .model_file import (
 )
 from .wind_source import WindRecipe
 
-USER_ERRORS = (ConfigError, ModelFileError, CalibrationError, CableGeometryError, ValueError)
+USER_ERRORS = (ConfigError, ModelFileError, CalibrationError, CableGeometryError, ValueError,
+               OSError)
 
 
 class UserError(Exception):
@@ -527,20 +528,6 @@ def cmd_wind(args: argparse.Namespace) -> int:
     return 0
 
 
-DEMO_STORM = WindRecipe(
-    duration=40.0,
-    rate=10.0,
-    speed_start=6.0,
-    speed_end=19.0,
-    turbulence_intensity=0.03,
-    integral_time=5.0,
-    direction_start=45.5,
-    direction_end=45.5,
-    direction_sigma_deg=0.1,
-    seed=7,
-)
-
-
 def cmd_demo(args: argparse.Namespace) -> int:
     from .ros_tools import package_file, run_demo
 
@@ -548,13 +535,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     model = build_model(config)
     model_path = Path(args.output).resolve()
     save_model(model, model_path)
+    bag = Path(args.bag) if args.bag else package_file("bags/storm.mcap")
     print(f"# model of {config.name} written to {model_path}")
-    recipe = dataclasses.replace(DEMO_STORM, duration=args.duration)
-    print(f"# storm: mean speed {recipe.speed_start:g} -> {recipe.speed_end:g} m/s over "
-          f"{recipe.duration:g} s, wind from {recipe.direction_start:g} deg "
-          f"(theta {recipe.direction_start - math.degrees(config.chord_bearing) + 90:g} deg), "
-          f"turbulence {recipe.turbulence_intensity:.0%}")
-    summary = run_demo(model_path, recipe)
+    summary = run_demo(model_path, bag, args.rate)
     summary["model_id"] = model.model_id
     if args.json:
         _emit_json({k: _json_number(v) if isinstance(v, float) else v
@@ -562,12 +545,122 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return 0
     print("# summary")
     print(f"#   margin messages received: {summary['margin_messages']} "
-          f"(wind samples sent: {summary['wind_samples']})")
+          f"(bag messages played: {summary['messages_played']})")
     print(f"#   least margin: {summary['least_margin']:.3f} m/s, peak utilisation "
           f"{summary['peak_utilization']:.3f}")
     for change in summary["level_changes"]:
         print(f"#   level change: {change}")
     print(f"#   final levels: {summary['final_levels']}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# bags: synth-wind, replay, play, record
+
+
+def cmd_synth_wind(args: argparse.Namespace) -> int:
+    from .bag import BagWriter, encode_float64
+    from .wind_source import BAG_PRESETS, bag_events
+
+    recipe = BAG_PRESETS[args.preset]
+    if args.seed is not None:
+        recipe = dataclasses.replace(recipe, wind=dataclasses.replace(recipe.wind,
+                                                                      seed=args.seed))
+    if args.duration is not None:
+        wind = dataclasses.replace(recipe.wind, duration=args.duration,
+                                   ramp_duration=recipe.wind.ramp_duration or
+                                   recipe.wind.duration)
+        recipe = dataclasses.replace(recipe, wind=wind)
+    events = bag_events(recipe)
+    with BagWriter(args.output, compression=args.compression) as bag:
+        bag.metadata("cable_gallop_ros.synth_wind", {
+            "preset": args.preset, "recipe": repr(recipe),
+            "command": shlex.join(["cable-gallop", *args.argv]),
+        })
+        channels = {
+            "speed": bag.channel(recipe.speed_topic, "std_msgs/msg/Float64", "sensor"),
+            "direction": bag.channel(recipe.direction_topic, "std_msgs/msg/Float64", "sensor"),
+        }
+        for t_ns, sensor, value in events:
+            bag.write(channels[sensor], t_ns, encode_float64(value))
+    print(f"wrote {len(events)} messages ({args.preset}, {recipe.wind.duration:g} s) to "
+          f"{args.output}", file=sys.stderr)
+    return 0
+
+
+def _replay_stays_and_settings(args: argparse.Namespace):
+    from .node import StartupError, load_parameters_file, load_stays, settings_from_values
+
+    try:
+        values = load_parameters_file(args.params) if args.params else \
+            load_parameters_file(_package_file("config/monitor.yaml"))
+        for item in args.set or []:
+            name, _, text = item.partition("=")
+            if name not in values or name == "stays":
+                raise UserError(f"--set: unknown parameter {name!r}")
+            default = values[name]
+            values[name] = type(default)(text) if not isinstance(default, list) else text
+        settings = settings_from_values(values)
+        if args.model:
+            stay = args.stay or load_model(args.model).cable_name
+            stays = load_stays([stay], {stay: {"model_file": args.model,
+                                               "chord_bearing_deg": -1.0,
+                                               "lower_end": "first"}})
+        else:
+            stays = load_stays(values["stay_names"], values["stays"])
+    except StartupError as exc:
+        raise UserError(str(exc)) from None
+    return stays, settings
+
+
+def _package_file(relative: str) -> Path:
+    from .ros_tools import package_file
+
+    return package_file(relative)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .replay import dumps, replay_bag, summary_text
+
+    stays, settings = _replay_stays_and_settings(args)
+    summary = replay_bag(args.bag, stays, settings, args.speed_topic, args.direction_topic,
+                         csv_path=args.csv, mcap_path=args.mcap,
+                         progress=_progress_printer("replay [bytes]"))
+    print(dumps(summary) if args.json else summary_text(summary))
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from .ros_tools import play_bag
+
+    remap = {}
+    for item in args.remap or []:
+        old, sep, new = item.partition(":=")
+        if not sep:
+            raise UserError(f"--remap expects OLD:=NEW, got {item!r}")
+        remap[old] = new
+    try:
+        result = play_bag(args.bag, rate=args.rate, loop=args.loop,
+                          start_offset=args.start_offset, publish_clock=args.clock,
+                          topics=set(args.topics) if args.topics else None, remap=remap,
+                          echo=lambda line: print(line, file=sys.stderr))
+    except KeyboardInterrupt:
+        return 130
+    print(f"published {result['published']} messages ({result['loops']} pass(es))",
+          file=sys.stderr)
+    for loss in result["losses"]:
+        print(f"loss: {loss}", file=sys.stderr)
+    return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from .ros_tools import record_topics
+
+    counts = record_topics(args.output, args.topics, duration=args.duration,
+                           flush_interval=args.flush_interval,
+                           echo=lambda line: print(line, file=sys.stderr))
+    for topic, count in counts.items():
+        print(f"{topic}: {count} messages", file=sys.stderr)
     return 0
 
 
@@ -651,11 +744,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--type", choices=("Float64", "Float32"), default="Float64")
     p.set_defaults(func=cmd_wind)
 
-    p = sub.add_parser("demo", help="run the monitor node on the paper's stay in a storm")
+    p = sub.add_parser("synth-wind", help="write a synthetic wind bag (MCAP) from a recipe")
+    p.add_argument("output", help="MCAP file to write")
+    p.add_argument("--preset", choices=("storm", "veer", "faults"), default="storm",
+                   help="recipe (see cable_gallop_ros/wind_source.py and bags/README.md)")
+    p.add_argument("--seed", type=int, help="override the recipe's seed")
+    p.add_argument("--duration", type=float, help="override the recipe's length [s]")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    p.set_defaults(func=cmd_synth_wind)
+
+    p = sub.add_parser("replay", help="run the monitor offline over a bag, fast")
+    p.add_argument("bag", help="MCAP bag with wind speed and direction")
+    p.add_argument("--params", help="node parameters YAML (default config/monitor.yaml)")
+    p.add_argument("--model", help="model file (one stay; overrides the params' stays)")
+    p.add_argument("--stay", help="stay name with --model (default: the model's cable)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override one node parameter, e.g. window=0.0")
+    p.add_argument("--speed-topic", help="default: the topic ending in wind/speed")
+    p.add_argument("--direction-topic", help="default: the topic ending in wind/direction")
+    p.add_argument("--csv", help="write margins and levels per update to this CSV")
+    p.add_argument("--mcap", help="write the node's output topics to this MCAP")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("play", help="publish a bag into the ROS graph with its timing")
+    p.add_argument("bag")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor")
+    p.add_argument("--loop", action="store_true")
+    p.add_argument("--start-offset", type=float, default=0.0, help="skip this much [s]")
+    p.add_argument("--clock", action="store_true", help="publish /clock (use_sim_time)")
+    p.add_argument("--topics", nargs="+", help="only these topics")
+    p.add_argument("--remap", action="append", metavar="OLD:=NEW")
+    p.set_defaults(func=cmd_play)
+
+    p = sub.add_parser("record", help="record topics of the ROS graph to MCAP")
+    p.add_argument("output")
+    p.add_argument("--topics", nargs="+", required=True)
+    p.add_argument("--duration", type=float, help="stop after this long [s]")
+    p.add_argument("--flush-interval", type=float, default=1.0,
+                   help="longest time data wait in memory [s]")
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("demo", help="play the storm bag into the monitor node on the "
+                       "paper's stay and echo its margins")
     p.add_argument("-o", "--output", default="out/seed_2c.model.json",
                    help="where to write the model file")
-    p.add_argument("--duration", type=float, default=DEMO_STORM.duration,
-                   help="storm length [s]")
+    p.add_argument("--bag", help="wind bag to play (default: the bundled bags/storm.mcap)")
+    p.add_argument("--rate", type=float, default=10.0, help="playback speed factor")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_demo)
     return parser

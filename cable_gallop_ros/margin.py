@@ -93,6 +93,11 @@ class MarginEvaluator:
         self._assessed_array = np.asarray(table.assessed, dtype=bool)
         self._damping_array = np.asarray(table.damping_ratio, dtype=float)
 
+    @property
+    def chord_bearing(self) -> float:
+        """Plan bearing of the stay's chord, lower to upper anchorage [rad]."""
+        return self._bearing
+
     def oriented(self, chord_bearing: float) -> MarginEvaluator:
         """The same model's evaluator for a stay whose chord bearing is ``chord_bearing``
         [rad]; shares the (large) lookup tables instead of rebuilding them."""

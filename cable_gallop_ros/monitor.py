@@ -527,3 +527,24 @@ class WindMonitor:
                 )
             )
         return Update(wind=wind, stays=results, changes=changes)
+
+
+def published_values(result: StayResult) -> list[tuple[str, float]]:
+    """(topic suffix, value) the node publishes for one stay result, in order.
+
+    margin, utilization, critical_speed and damping_ratio only while the mean
+    direction is assessed; least_margin while any of the spread is; alpha, beta
+    always. The node and the offline replay both publish exactly this.
+    """
+    values = []
+    if result.assessed:
+        values += [
+            ("margin", result.margin),
+            ("utilization", result.utilization),
+            ("critical_speed", result.critical_speed),
+            ("damping_ratio", result.damping_ratio),
+        ]
+    if not math.isnan(result.least_margin):
+        values.append(("least_margin", result.least_margin))
+    values += [("alpha", result.alpha), ("beta", result.beta)]
+    return values

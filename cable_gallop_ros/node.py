@@ -20,6 +20,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .bag import BagError, BagWriter, encode_float64
 from .margin import MarginEvaluator
 from .model_file import ModelFileError, load_model
 from .monitor import (
@@ -30,6 +31,7 @@ from .monitor import (
     StaySpec,
     Update,
     WindMonitor,
+    published_values,
     reference_speed_factor,
 )
 
@@ -105,6 +107,11 @@ OTHER_PARAMETERS = {
                                 choices=("Float64", "Float32"), read_only=True),
     "input_queue_depth": ParameterSpec(50, "history depth of the input subscriptions",
                                        1, 10000, read_only=True),
+    "record_path": ParameterSpec("", "MCAP file to record inputs and outputs to; '' = off",
+                                 read_only=True),
+    "record_flush_interval": ParameterSpec(1.0, "longest time recorded data wait in memory "
+                                           "before reaching the disk [s]", 0.05, 60.0,
+                                           read_only=True),
     "diagnostics_period": ParameterSpec(1.0, "period of /diagnostics [s]", 0.05, 60.0,
                                         read_only=True),
     "hardware_id": ParameterSpec("anemometer", "hardware_id of the anemometer status",
@@ -171,6 +178,64 @@ def load_stays(names: list[str], stay_values: dict[str, dict]) -> list[StaySpec]
     return stays
 
 
+def load_parameters_file(path: str | Path) -> dict:
+    """Parameter values of a ros__parameters YAML for this node, defaults filled in.
+
+    Used by the offline replay to run with exactly the node's parameters. Types are
+    checked as rclpy would (a real-valued parameter needs 10.0, not 10).
+
+    Raises:
+        StartupError: unreadable file, no ros__parameters section, unknown or mistyped
+            parameter.
+    """
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise StartupError(f"cannot read parameters file {path}: {exc}") from None
+    sections = [v["ros__parameters"] for v in (data or {}).values()
+                if isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)]
+    if len(sections) != 1:
+        raise StartupError(f"{path}: expected one node section with ros__parameters")
+    flat: dict = {}
+
+    def walk(prefix: str, node: dict) -> None:
+        for key, value in node.items():
+            name = f"{prefix}{key}"
+            if isinstance(value, dict):
+                walk(f"{name}.", value)
+            else:
+                flat[name] = value
+
+    walk("", sections[0])
+    known = {**SETTINGS_PARAMETERS, **CONVERSION_PARAMETERS, **OTHER_PARAMETERS}
+    values = {name: spec.default for name, spec in known.items()}
+    stays: dict[str, dict] = {}
+    for name, value in flat.items():
+        if name == "use_sim_time":
+            continue
+        if name.startswith("stays."):
+            stay, _, key = name[len("stays."):].rpartition(".")
+            spec = STAY_PARAMETERS.get(key)
+            target = stays.setdefault(stay, {k: v.default for k, v in STAY_PARAMETERS.items()})
+        else:
+            spec, key, target = known.get(name), name, values
+        if spec is None:
+            raise StartupError(f"{path}: unknown parameter {name}")
+        if type(value) is not type(spec.default) and not (
+            isinstance(spec.default, list) and isinstance(value, list)
+        ):
+            raise StartupError(f"{path}: parameter {name} = {value!r} has the wrong type "
+                               f"(expected {type(spec.default).__name__})")
+        if spec.choices and value not in spec.choices:
+            raise StartupError(f"{path}: parameter {name} = {value!r} is not one of "
+                               f"{', '.join(spec.choices)}")
+        target[key] = value
+    values["stays"] = stays
+    return values
+
+
 def alert_json(changes: list[LevelChange], levels: dict[str, Level], input_level: Level) -> str:
     """The alerts message: the changes and the current level of every stay."""
     return json.dumps(
@@ -194,6 +259,64 @@ def alert_json(changes: list[LevelChange], levels: dict[str, Level], input_level
 
 def _fmt(value: float, digits: int = 3) -> str:
     return "nan" if math.isnan(value) else f"{value:.{digits}f}"
+
+
+class _Recorder:
+    """The node's MCAP recording: its inputs as received and its outputs as published.
+
+    Inputs are stamped with the same node-clock time the monitor used, so an offline
+    replay of the file reproduces the outputs exactly.
+    """
+
+    def __init__(self, path: str, flush_interval: float, input_type: str) -> None:
+        try:
+            self.writer = BagWriter(path, flush_interval=flush_interval)
+        except BagError as exc:
+            raise StartupError(str(exc)) from None
+        self.input_type = input_type
+        self._channels: dict[str, int] = {}
+
+    def describe(self, stays: list[StaySpec], parameters: dict, node_name: str) -> None:
+        """Metadata records: what produced the bag (models, coefficient sets, parameters)."""
+        self.writer.metadata("cable_gallop_ros.parameters",
+                             {"node": node_name} | {k: repr(v) for k, v in parameters.items()})
+        for stay in stays:
+            model = stay.evaluator.model
+            self.writer.metadata(f"cable_gallop_ros.stay.{stay.name}", {
+                "model_id": model.model_id,
+                "cable": model.cable_name,
+                "aero_set": model.aero.name,
+                "chord_bearing_deg": repr(math.degrees(stay.evaluator.chord_bearing)),
+                "input_digest": str(model.provenance.get("input_digest", "")),
+                "software": str(model.provenance.get("software", "")),
+            })
+
+    def _channel(self, topic: str, type_name: str, qos: str) -> int:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channels[topic] = self.writer.channel(topic, type_name, qos)
+        return channel
+
+    def record_input(self, topic: str, msg, t_ns: int) -> None:
+        from rclpy.serialization import serialize_message
+
+        channel = self._channel(topic, self.input_type, "sensor")
+        self.writer.write(channel, t_ns, serialize_message(msg))
+
+    def record_float(self, topic: str, value: float, t_ns: int) -> None:
+        self.writer.write(self._channel(topic, "std_msgs/msg/Float64", "reliable"), t_ns,
+                          encode_float64(value))
+
+    def record_message(self, topic: str, type_name: str, qos: str, msg, t_ns: int) -> None:
+        from rclpy.serialization import serialize_message
+
+        self.writer.write(self._channel(topic, type_name, qos), t_ns, serialize_message(msg))
+
+    def flush_if_due(self) -> None:
+        self.writer.flush_if_due()
+
+    def close(self) -> None:
+        self.writer.close()
 
 
 # ---------------------------------------------------------------------------
@@ -291,11 +414,25 @@ def _make_node_class():
             inputs = SubscriptionEventCallbacks(
                 incompatible_qos=self._incompatible_input_qos, use_default_callbacks=False
             )
-            self.create_subscription(msg_type, self.get_parameter("speed_topic").value,
-                                     self._on_speed, self._input_qos, event_callbacks=inputs)
-            self.create_subscription(msg_type, self.get_parameter("direction_topic").value,
-                                     self._on_direction, self._input_qos,
-                                     event_callbacks=inputs)
+            self._recorder = None
+            speed_sub = self.create_subscription(
+                msg_type, self.get_parameter("speed_topic").value, self._on_speed,
+                self._input_qos, event_callbacks=inputs)
+            direction_sub = self.create_subscription(
+                msg_type, self.get_parameter("direction_topic").value, self._on_direction,
+                self._input_qos, event_callbacks=inputs)
+            self._speed_topic = speed_sub.topic_name
+            self._direction_topic = direction_sub.topic_name
+            record_path = self.get_parameter("record_path").value
+            if record_path:
+                self._recorder = _Recorder(
+                    record_path, self.get_parameter("record_flush_interval").value,
+                    f"std_msgs/msg/{self.get_parameter('input_type').value}",
+                )
+                self._recorder.describe(stays, self._values(), self.get_fully_qualified_name())
+                flush = self.get_parameter("record_flush_interval").value
+                self.create_timer(flush / 2.0, self._recorder.flush_if_due)
+                self.get_logger().info(f"recording inputs and outputs to {record_path}")
             self.add_on_set_parameters_callback(self._on_set_parameters)
             period = self.get_parameter("diagnostics_period").value
             self.create_timer(period, self._on_timer)
@@ -313,6 +450,11 @@ def _make_node_class():
                 "a wind publisher offers QoS incompatible with the monitor's best-effort "
                 f"inputs (policy {event.last_policy_kind}); its messages are not received"
             )
+
+        def destroy_node(self) -> None:
+            if self._recorder is not None:
+                self._recorder.close()
+            super().destroy_node()
 
         # -- parameters -------------------------------------------------------
 
@@ -368,10 +510,16 @@ def _make_node_class():
             return self.get_clock().now().nanoseconds
 
         def _on_direction(self, msg) -> None:
-            self.monitor.on_direction(self._now_ns(), float(msg.data))
+            t_ns = self._now_ns()
+            if self._recorder is not None:
+                self._recorder.record_input(self._direction_topic, msg, t_ns)
+            self.monitor.on_direction(t_ns, float(msg.data))
 
         def _on_speed(self, msg) -> None:
-            update = self.monitor.on_speed(self._now_ns(), float(msg.data))
+            t_ns = self._now_ns()
+            if self._recorder is not None:
+                self._recorder.record_input(self._speed_topic, msg, t_ns)
+            update = self.monitor.on_speed(t_ns, float(msg.data))
             if update is not None:
                 self._publish_update(update)
 
@@ -387,22 +535,12 @@ def _make_node_class():
             out = self._float
             for result in update.stays:
                 pubs = self._stay_publishers[result.name]
-                if result.assessed:
-                    for topic, value in (
-                        ("margin", result.margin),
-                        ("utilization", result.utilization),
-                        ("critical_speed", result.critical_speed),
-                        ("damping_ratio", result.damping_ratio),
-                    ):
-                        out.data = value
-                        pubs[topic].publish(out)
-                if not math.isnan(result.least_margin):
-                    out.data = result.least_margin
-                    pubs["least_margin"].publish(out)
-                out.data = result.alpha
-                pubs["alpha"].publish(out)
-                out.data = result.beta
-                pubs["beta"].publish(out)
+                for topic, value in published_values(result):
+                    out.data = value
+                    pubs[topic].publish(out)
+                    if self._recorder is not None:
+                        self._recorder.record_float(pubs[topic].topic_name, value,
+                                                    self._now_ns())
             if update.changes:
                 self._announce(update.changes)
 
@@ -420,8 +558,11 @@ def _make_node_class():
             self._publish_diagnostics()
 
         def _publish_alert(self, changes: list[LevelChange]) -> None:
-            self._alerts.publish(String(data=alert_json(
-                changes, self.monitor.levels, self.monitor.input_level)))
+            msg = String(data=alert_json(changes, self.monitor.levels, self.monitor.input_level))
+            self._alerts.publish(msg)
+            if self._recorder is not None:
+                self._recorder.record_message(self._alerts.topic_name, "std_msgs/msg/String",
+                                              "latched", msg, self._now_ns())
 
         def _diagnostic_level(self, level: Level) -> bytes:
             if level == Level.NOT_ASSESSED:
@@ -448,6 +589,11 @@ def _make_node_class():
                 array.status.append(status)
             array.status.append(self._anemometer_status(node))
             self._diagnostics.publish(array)
+            if self._recorder is not None:
+                self._recorder.record_message("/diagnostics",
+                                              "diagnostic_msgs/msg/DiagnosticArray",
+                                              "reliable", array, self._now_ns())
+                self._recorder.flush_if_due()
 
         def _anemometer_status(self, node: str):
             m = self.monitor

@@ -89,13 +89,17 @@ def isolated_ros_environment() -> dict[str, str]:
     return env
 
 
-def run_demo(model_path: Path, recipe: WindRecipe, namespace: str = "/bridge",
+def run_demo(model_path: Path, bag_path: Path, rate: float, namespace: str = "/bridge",
              stay: str = "seed_2c", echo=print) -> dict:
-    """Start the node on ``model_path``, feed it ``recipe``, echo margins; return a summary.
+    """Start the node on ``model_path``, play ``bag_path`` into it, echo margins.
 
-    The node runs as a separate process on a private ROS domain, as on a real
-    system; this process publishes the wind and subscribes like `ros2 topic echo`.
+    The node runs as a separate process on a private ROS domain with
+    use_sim_time; the bag is played with /clock at ``rate`` times real time, so the
+    node's averaging and timeouts run on the bag's clock. This process subscribes
+    like `ros2 topic echo`. Returns a summary of what arrived.
     """
+    import threading
+
     env = isolated_ros_environment()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     import rclpy
@@ -108,18 +112,18 @@ def run_demo(model_path: Path, recipe: WindRecipe, namespace: str = "/bridge",
         "--params-file", str(params),
         "-r", f"__ns:={namespace}",
         "-p", f"stays.{stay}.model_file:={model_path}",
+        "-p", "use_sim_time:=true",
     ]
     node_process = subprocess.Popen(command, env=env)
-    margins: list[tuple[float, float]] = []
+    margins: list[float] = []
     utilizations: list[float] = []
     alerts: list[dict] = []
     rclpy.init()
     listener = rclpy.create_node("cable_gallop_demo_echo")
     topic = f"{namespace}/{stay}/margin"
-    started = time.monotonic()
 
     def on_margin(msg) -> None:
-        margins.append((time.monotonic() - started, msg.data))
+        margins.append(msg.data)
         echo(f"data: {msg.data}\n---")
 
     def on_alert(msg) -> None:
@@ -129,13 +133,14 @@ def run_demo(model_path: Path, recipe: WindRecipe, namespace: str = "/bridge",
             echo(f"# alert: {change['name']} {change['from']} -> {change['to']}: "
                  f"{change['reason']}")
 
-    listener.create_subscription(Float64, topic, on_margin, 50)
+    listener.create_subscription(Float64, topic, on_margin, 1000)
     listener.create_subscription(
-        Float64, f"{namespace}/{stay}/utilization", lambda m: utilizations.append(m.data), 50
+        Float64, f"{namespace}/{stay}/utilization", lambda m: utilizations.append(m.data), 1000
     )
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     listener.create_subscription(String, f"{namespace}/alerts", on_alert, latched)
+    played: dict = {}
     try:
         deadline = time.monotonic() + 30.0
         while not alerts and time.monotonic() < deadline:
@@ -144,9 +149,15 @@ def run_demo(model_path: Path, recipe: WindRecipe, namespace: str = "/bridge",
             rclpy.spin_once(listener, timeout_sec=0.1)
         if not alerts:
             raise RuntimeError("the monitor node did not come up within 30 s")
-        echo(f"# echoing {topic} (as `ros2 topic echo {topic}`)")
-        publish_wind(listener, recipe, f"{namespace}/wind/speed", f"{namespace}/wind/direction",
-                     wait=lambda seconds: rclpy.spin_once(listener, timeout_sec=seconds))
+        echo(f"# playing {bag_path} at {rate:g}x with /clock; echoing {topic} "
+             f"(as `ros2 topic echo {topic}`)")
+        remap = {"/wind/speed": f"{namespace}/wind/speed",
+                 "/wind/direction": f"{namespace}/wind/direction"}
+        player = threading.Thread(target=lambda: played.update(play_bag(
+            bag_path, rate=rate, publish_clock=True, remap=remap)), daemon=True)
+        player.start()
+        while player.is_alive():
+            rclpy.spin_once(listener, timeout_sec=0.05)
         settle = time.monotonic() + 1.0
         while time.monotonic() < settle:
             rclpy.spin_once(listener, timeout_sec=0.05)
@@ -163,10 +174,180 @@ def run_demo(model_path: Path, recipe: WindRecipe, namespace: str = "/bridge",
     first_error = next((c["time"] for c in changes if c["to"] == "ERROR"), None)
     return {
         "margin_messages": len(margins),
-        "least_margin": min((m for _, m in margins), default=math.nan),
+        "least_margin": min(margins, default=math.nan),
         "peak_utilization": max(utilizations, default=math.nan),
         "level_changes": [f"{c['name']}: {c['from']} -> {c['to']}" for c in changes],
         "first_error_time": first_error,
         "final_levels": alerts[-1]["levels"] if alerts else {},
-        "wind_samples": recipe.count,
+        "messages_played": played.get("published", 0),
     }
+
+
+def message_class(type_name: str):
+    """The rclpy message class of "pkg/msg/Type" (raises BagError if not installed)."""
+    import importlib
+
+    from .bag import BagError
+
+    package, kind, name = (type_name.split("/") + ["", "", ""])[:3]
+    if kind != "msg" or not package or not name:
+        raise BagError(f"unsupported message type name {type_name!r}")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not installed here") from None
+
+
+def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 0.0,
+             publish_clock: bool = False, topics: set[str] | None = None,
+             remap: dict[str, str] | None = None, should_stop=None, echo=None) -> dict:
+    """Publish a bag's messages into the ROS graph with their recorded timing.
+
+    Args:
+        path: the MCAP bag.
+        rate: playback speed factor (2.0 = twice as fast).
+        loop: start again at the end.
+        start_offset: skip this many seconds of the bag's start.
+        publish_clock: publish /clock with each message's log time (for use_sim_time).
+        topics: only these topics (default all with an installed type).
+        remap: topic renames {recorded: published}.
+        should_stop: optional callable() -> bool.
+        echo: optional callable(str) for progress lines.
+
+    Returns counts: {"published", "loops", "skipped_types", "losses"}.
+    """
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from .bag import BagError, ReadReport, read_bag
+
+    if not (rate > 0.0 and math.isfinite(rate)):
+        raise BagError(f"rate must be a positive number, got {rate!r}")
+    remap = remap or {}
+    owns = not rclpy.ok()
+    if owns:
+        rclpy.init()
+    node = rclpy.create_node("cable_gallop_player")
+    publishers: dict[str, object] = {}
+    skipped: dict[str, str] = {}
+    clock_pub = node.create_publisher(Clock, "/clock", 10) if publish_clock else None
+    published = loops = 0
+    losses: list[str] = []
+    try:
+        while True:
+            report = ReadReport()
+            first_time = None
+            wall_start = None
+            for msg in read_bag(path, report):
+                if topics is not None and msg.topic not in topics:
+                    continue
+                if first_time is None:
+                    first_time = msg.log_time
+                offset = (msg.log_time - first_time) / 1e9 - start_offset
+                if offset < 0:
+                    continue
+                if wall_start is None:
+                    wall_start = time.monotonic() - offset / rate
+                while (remaining := wall_start + offset / rate - time.monotonic()) > 0:
+                    time.sleep(min(remaining, 0.05))
+                    if should_stop is not None and should_stop():
+                        return {"published": published, "loops": loops,
+                                "skipped_types": skipped, "losses": losses}
+                publisher = publishers.get(msg.topic)
+                if publisher is None and msg.topic not in skipped:
+                    try:
+                        cls = message_class(msg.type_name)
+                    except BagError as exc:
+                        skipped[msg.topic] = str(exc)
+                        if echo:
+                            echo(f"# skipping {msg.topic}: {exc}")
+                        continue
+                    latched = msg.topic.endswith("/alerts")
+                    qos = QoSProfile(
+                        depth=1 if latched else 50,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE,
+                    )
+                    publisher = publishers[msg.topic] = node.create_publisher(
+                        cls, remap.get(msg.topic, msg.topic), qos)
+                if publisher is None:
+                    continue
+                if clock_pub is not None:
+                    stamp = Clock()
+                    stamp.clock.sec, stamp.clock.nanosec = divmod(msg.log_time, 1_000_000_000)
+                    clock_pub.publish(stamp)
+                publisher.publish(msg.data)
+                published += 1
+            losses = report.losses()
+            loops += 1
+            if not loop or (should_stop is not None and should_stop()) or first_time is None:
+                break
+    finally:
+        node.destroy_node()
+        if owns:
+            rclpy.try_shutdown()
+    return {"published": published, "loops": loops, "skipped_types": skipped,
+            "losses": losses}
+
+
+def record_topics(path, topics: list[str], duration: float | None = None,
+                  flush_interval: float = 1.0, discovery_timeout: float = 5.0,
+                  echo=None) -> dict:
+    """Record ``topics`` from the ROS graph to an MCAP bag (as `ros2 bag record` would).
+
+    Types are discovered from the graph; messages are stored as received (CDR) with
+    the recorder's clock as log time. Stops after ``duration`` seconds or on SIGINT.
+    """
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from .bag import BagError, BagWriter
+
+    owns = not rclpy.ok()
+    if owns:
+        rclpy.init()
+    node = rclpy.create_node("cable_gallop_recorder")
+    writer = None
+    counts: dict[str, int] = {}
+    try:
+        deadline = time.monotonic() + discovery_timeout
+        types: dict[str, str] = {}
+        while time.monotonic() < deadline and len(types) < len(topics):
+            for name, kinds in node.get_topic_names_and_types():
+                if name in topics and kinds:
+                    types[name] = kinds[0]
+            rclpy.spin_once(node, timeout_sec=0.1)
+        missing = [t for t in topics if t not in types]
+        if missing:
+            raise BagError(f"no publisher found for {', '.join(missing)} within "
+                           f"{discovery_timeout:g} s")
+        writer = BagWriter(path, flush_interval=flush_interval)
+        for topic, type_name in types.items():
+            cls = message_class(type_name)
+            channel = writer.channel(topic, type_name, "reliable")
+            counts[topic] = 0
+
+            def store(data, topic=topic, channel=channel) -> None:
+                writer.write(channel, node.get_clock().now().nanoseconds, data)
+                counts[topic] += 1
+
+            node.create_subscription(cls, topic, store, QoSProfile(
+                depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+            if echo:
+                echo(f"# recording {topic} ({type_name})")
+        end = None if duration is None else time.monotonic() + duration
+        try:
+            while rclpy.ok() and (end is None or time.monotonic() < end):
+                rclpy.spin_once(node, timeout_sec=0.1)
+                writer.flush_if_due()
+        except KeyboardInterrupt:
+            pass
+    finally:
+        if writer is not None:
+            writer.close()
+        node.destroy_node()
+        if owns:
+            rclpy.try_shutdown()
+    return counts

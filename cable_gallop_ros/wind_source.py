@@ -111,3 +111,75 @@ def generate(recipe: WindRecipe) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     direction = np.mod(direction + recipe.direction_sigma_deg * direction_noise, 360.0)
     direction = np.where(direction >= 360.0, 0.0, direction)  # mod rounds -tiny up to 360
     return t, speed, direction
+
+
+@dataclass(frozen=True)
+class BagRecipe:
+    """A synthetic anemometer recording: a wind recipe plus faults.
+
+    Attributes:
+        wind: the wind.
+        start_time: time of the first sample [s since the epoch] (bag log time).
+        dropouts: (start [s], length [s]) windows in which neither sensor sends.
+        bad_values: (time [s], kind) faults sent in addition to the regular samples;
+            kind is one of BAD_VALUE_KINDS.
+        speed_topic, direction_topic: topic names.
+    """
+
+    wind: WindRecipe
+    start_time: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z
+    dropouts: tuple[tuple[float, float], ...] = ()
+    bad_values: tuple[tuple[float, str], ...] = ()
+    speed_topic: str = "/wind/speed"
+    direction_topic: str = "/wind/direction"
+
+
+BAD_VALUE_KINDS = {
+    "nan_speed": ("speed", math.nan),
+    "inf_speed": ("speed", math.inf),
+    "negative_speed": ("speed", -5.0),
+    "direction_400": ("direction", 400.0),
+    "nan_direction": ("direction", math.nan),
+}
+
+BAG_PRESETS = {
+    # A storm in the critical sector: the mean speed ramps through V_cr.
+    "storm": BagRecipe(WindRecipe(duration=600.0, rate=10.0, speed_start=8.0, speed_end=20.0,
+                                  turbulence_intensity=0.05, integral_time=10.0,
+                                  direction_start=45.5, direction_end=45.5,
+                                  direction_sigma_deg=0.3, seed=11)),
+    # Steady strong wind veering out of the sector where the aerodynamic data hold.
+    "veer": BagRecipe(WindRecipe(duration=300.0, rate=10.0, speed_start=14.0, speed_end=14.0,
+                                 turbulence_intensity=0.03, integral_time=10.0,
+                                 direction_start=46.0, direction_end=80.0,
+                                 direction_sigma_deg=0.2, seed=12)),
+    # Moderate wind with a 20 s sensor dropout and a burst of bad values.
+    "faults": BagRecipe(
+        WindRecipe(duration=180.0, rate=10.0, speed_start=12.0, speed_end=12.0,
+                   turbulence_intensity=0.03, integral_time=10.0, direction_start=47.0,
+                   direction_end=47.0, direction_sigma_deg=0.2, seed=13),
+        dropouts=((60.0, 20.0),),
+        bad_values=tuple((120.0 + 0.05 * k, kind) for k, kind in enumerate(
+            ["nan_speed", "inf_speed", "negative_speed", "direction_400", "nan_direction"] * 4)),
+    ),
+}
+
+
+def bag_events(recipe: BagRecipe) -> list[tuple[int, str, float]]:
+    """(time [ns since epoch], "speed" or "direction", value) in time order."""
+    t, speeds, directions = generate(recipe.wind)
+    start_ns = int(round(recipe.start_time * 1e9))
+    events = []
+    for ts, v, d in zip(t, speeds, directions):
+        if any(a <= ts < a + length for a, length in recipe.dropouts):
+            continue
+        t_ns = start_ns + int(round(ts * 1e9))
+        events.append((t_ns, "direction", float(d)))
+        events.append((t_ns, "speed", float(v)))
+    for ts, kind in recipe.bad_values:
+        if kind not in BAD_VALUE_KINDS:
+            raise ValueError(f"unknown bad value kind {kind!r}; use {', '.join(BAD_VALUE_KINDS)}")
+        sensor, value = BAD_VALUE_KINDS[kind]
+        events.append((start_ns + int(round(ts * 1e9)) + 1, sensor, value))
+    events.sort(key=lambda e: e[0])
+    return events

@@ -1,0 +1,384 @@
+"""MCAP bags in the ROS 2 profile: writing with bounded loss, reading what is readable.
+
+Files follow what rosbag2_storage_mcap writes, so ``ros2 bag info``/``play`` and
+Foxglove open them: header profile "ros2"; schemas encoded "ros2msg" and named
+like ``std_msgs/msg/Float64``; messages "cdr"; channel metadata
+``offered_qos_profiles``; chunk CRCs; message and chunk indexes and a summary
+written on close.
+
+Crash safety: the open chunk is closed and written, and the file flushed to
+disk, at least every ``flush_interval`` seconds (and when it reaches
+``chunk_size``). After a kill -9 the file holds every closed chunk;
+:func:`read_bag` reads it without a summary section and reports the loss.
+
+No ROS import: CDR for the few std_msgs types the project writes is encoded here;
+other types come pre-serialised (the node uses rclpy's serializer).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+from . import __version__
+
+_SEPARATOR = "=" * 80 + "\n"
+_TIME = "int32 sec\nuint32 nanosec\n"
+# ros2msg definitions (the .msg fields, dependencies appended as rosbag2 does).
+MESSAGE_DEFINITIONS = {
+    "std_msgs/msg/Float64": "float64 data\n",
+    "std_msgs/msg/Float32": "float32 data\n",
+    "std_msgs/msg/String": "string data\n",
+    "rosgraph_msgs/msg/Clock": "builtin_interfaces/Time clock\n" + _SEPARATOR
+    + "MSG: builtin_interfaces/Time\n" + _TIME,
+    "diagnostic_msgs/msg/DiagnosticArray": "std_msgs/Header header\n"
+    "DiagnosticStatus[] status\n" + _SEPARATOR
+    + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + _SEPARATOR
+    + "MSG: builtin_interfaces/Time\n" + _TIME + _SEPARATOR
+    + "MSG: diagnostic_msgs/DiagnosticStatus\nbyte OK=0\nbyte WARN=1\nbyte ERROR=2\n"
+    "byte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\n"
+    "KeyValue[] values\n" + _SEPARATOR
+    + "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value\n",
+}
+
+# rosbag2's YAML for offered_qos_profiles (numbers are the rmw enum values).
+_QOS_TEMPLATE = (
+    "- history: 1\n  depth: {depth}\n  reliability: {reliability}\n  durability: {durability}\n"
+    "  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n"
+    "  avoid_ros_namespace_conventions: false"
+)
+QOS_PROFILES = {
+    "sensor": _QOS_TEMPLATE.format(depth=50, reliability=2, durability=2),
+    "reliable": _QOS_TEMPLATE.format(depth=10, reliability=1, durability=2),
+    "latched": _QOS_TEMPLATE.format(depth=1, reliability=1, durability=1),
+}
+
+_CDR_LE = b"\x00\x01\x00\x00"
+_CDR_BE = b"\x00\x00\x00\x00"
+
+
+class BagError(ValueError):
+    """A bag cannot be read or written."""
+
+
+# ---------------------------------------------------------------------------
+# CDR of scalar std_msgs
+
+
+def encode_float64(value: float) -> bytes:
+    """CDR (little endian) of std_msgs/msg/Float64."""
+    return _CDR_LE + struct.pack("<d", value)
+
+
+def encode_float32(value: float) -> bytes:
+    """CDR (little endian) of std_msgs/msg/Float32."""
+    return _CDR_LE + struct.pack("<f", value)
+
+
+def encode_string(text: str) -> bytes:
+    """CDR (little endian) of std_msgs/msg/String."""
+    raw = text.encode("utf-8") + b"\x00"
+    return _CDR_LE + struct.pack("<I", len(raw)) + raw
+
+
+def decode_scalar(data: bytes, type_name: str) -> float:
+    """The ``data`` field of a CDR std_msgs Float64 or Float32.
+
+    Raises:
+        BagError: on a short or malformed payload.
+    """
+    fmt = "d" if type_name == "std_msgs/msg/Float64" else "f"
+    size = 8 if fmt == "d" else 4
+    if len(data) < 4 + size:
+        raise BagError(f"{type_name} payload of {len(data)} bytes is too short")
+    head = data[:4]
+    if head == _CDR_LE:
+        return struct.unpack_from("<" + fmt, data, 4)[0]
+    if head == _CDR_BE:
+        return struct.unpack_from(">" + fmt, data, 4)[0]
+    raise BagError(f"{type_name} payload has an unknown CDR header {head.hex()}")
+
+
+def decode_string(data: bytes) -> str:
+    """The ``data`` field of a CDR std_msgs/msg/String."""
+    if len(data) < 8 or data[:4] not in (_CDR_LE, _CDR_BE):
+        raise BagError("malformed std_msgs/msg/String payload")
+    order = "<" if data[:4] == _CDR_LE else ">"
+    (length,) = struct.unpack_from(order + "I", data, 4)
+    raw = data[8:8 + length]
+    if len(raw) != length or not raw.endswith(b"\x00"):
+        raise BagError("truncated std_msgs/msg/String payload")
+    return raw[:-1].decode("utf-8", errors="replace")
+
+
+# ---------------------------------------------------------------------------
+# Writing
+
+
+class BagWriter:
+    """An MCAP file in the ROS 2 profile with time-bounded chunk flushing.
+
+    Args:
+        path: file to create (replaced if it exists).
+        flush_interval: longest time [s] a message waits in memory before its chunk
+            is written and the file synced.
+        chunk_size: chunk size [bytes] that also closes a chunk.
+        compression: "zstd", "lz4" or "none".
+        clock: monotonic clock [s] deciding when to flush (for tests).
+    """
+
+    def __init__(self, path: str | Path, flush_interval: float = 1.0,
+                 chunk_size: int = 1024 * 1024, compression: str = "zstd",
+                 clock=time.monotonic) -> None:
+        if not flush_interval > 0.0:
+            raise BagError(f"flush interval must be positive, got {flush_interval!r}")
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                 "none": CompressionType.NONE}
+        if compression not in kinds:
+            raise BagError(f"unknown compression {compression!r}; use zstd, lz4 or none")
+        self.path = Path(path)
+        try:
+            self._stream = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BagError(f"cannot write bag {self.path}: {exc.strerror}") from None
+        self._writer = Writer(self._stream, chunk_size=chunk_size,
+                              compression=kinds[compression], enable_crcs=True)
+        self._writer.start(profile="ros2", library=f"cable_gallop_ros {__version__}")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._flush_interval = flush_interval
+        self._clock = clock
+        self._pending_since: float | None = None
+        self._sequence: dict[int, int] = {}
+        self.closed = False
+
+    def channel(self, topic: str, type_name: str, qos: str = "reliable",
+                definition: str | None = None) -> int:
+        """Channel id of ``topic`` (registered on first use).
+
+        Args:
+            topic: full topic name.
+            type_name: e.g. "std_msgs/msg/Float64".
+            qos: "sensor", "reliable" or "latched": the offered QoS written for rosbag2.
+            definition: ros2msg text for types not in MESSAGE_DEFINITIONS.
+        """
+        if topic in self._channels:
+            return self._channels[topic]
+        if type_name not in self._schemas:
+            text = definition if definition is not None else MESSAGE_DEFINITIONS.get(type_name)
+            if text is None:
+                raise BagError(f"no message definition for {type_name}")
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
+        channel_id = self._writer.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name],
+            metadata={"offered_qos_profiles": QOS_PROFILES[qos]},
+        )
+        self._channels[topic] = channel_id
+        return channel_id
+
+    def write(self, channel_id: int, log_time_ns: int, data: bytes,
+              publish_time_ns: int | None = None) -> None:
+        """Add one serialised message; log time from the recorder's clock [ns]."""
+        sequence = self._sequence.get(channel_id, 0)
+        self._sequence[channel_id] = sequence + 1
+        self._writer.add_message(
+            channel_id=channel_id, log_time=log_time_ns, data=data,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+            sequence=sequence,
+        )
+        if self._pending_since is None:
+            self._pending_since = self._clock()
+        self.flush_if_due()
+
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        """A metadata record (string to string map)."""
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+
+    def flush_if_due(self) -> None:
+        """Write the open chunk if its oldest message waited ``flush_interval``."""
+        if self._pending_since is not None and (
+            self._clock() - self._pending_since >= self._flush_interval
+        ):
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the open chunk now and sync the file to disk."""
+        # mcap's Writer closes chunks by size only; its private finaliser is the one
+        # way to bound the time data wait in memory (tested by the kill -9 test).
+        self._writer._Writer__finalize_chunk()  # noqa: SLF001
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._pending_since = None
+
+    def close(self) -> None:
+        """Finish the file: last chunk, indexes, summary, footer."""
+        if self.closed:
+            return
+        self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+        self.closed = True
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------------
+# Reading
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One message of a bag: topic, type, times [ns] and CDR payload."""
+
+    topic: str
+    type_name: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+@dataclass
+class ReadReport:
+    """What reading a bag found, including what was lost.
+
+    Attributes:
+        messages: messages delivered.
+        chunks: chunks read; bad_chunks: (file offset, reason) of chunks skipped.
+        truncated: the file ends before its footer (e.g. the recorder was killed).
+        summary: the file has its summary section (closed properly).
+        non_monotonic: messages whose log time is earlier than the one before.
+        topics: topic -> type name of every channel seen.
+        metadata: name -> values of the metadata records.
+    """
+
+    messages: int = 0
+    chunks: int = 0
+    bad_chunks: list[tuple[int, str]] = field(default_factory=list)
+    truncated: bool = False
+    summary: bool = False
+    non_monotonic: int = 0
+    topics: dict[str, str] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    problem: str = ""
+    bytes_read: int = 0
+
+    def losses(self) -> list[str]:
+        """Sentences describing every loss or irregularity (empty if none)."""
+        out = []
+        if self.truncated:
+            out.append(f"file is truncated ({self.problem or 'no footer'}); "
+                       f"read {self.messages} messages up to the last complete chunk")
+        for offset, reason in self.bad_chunks:
+            out.append(f"chunk at byte {offset} skipped: {reason}")
+        if self.non_monotonic:
+            out.append(f"{self.non_monotonic} messages have a log time earlier than the "
+                       "message before them")
+        return out
+
+
+def _open_bag(path: Path):
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise BagError(f"bag not found: {path}") from None
+    except OSError as exc:
+        raise BagError(f"cannot read bag {path}: {exc.strerror}") from None
+    if size == 0:
+        raise BagError(f"{path} is empty (0 bytes): not an MCAP bag")
+    stream = open(path, "rb")  # noqa: SIM115 (closed by read_bag)
+    if stream.read(8) != b"\x89MCAP0\r\n":
+        stream.close()
+        raise BagError(f"{path} is not an MCAP file (no MCAP magic at its start)")
+    stream.seek(0)
+    return stream
+
+
+def read_bag(path: str | Path, report: ReadReport | None = None,
+             topics: set[str] | None = None) -> Iterator[BagMessage]:
+    """Messages of ``path`` in file order, skipping what is damaged.
+
+    Fills ``report`` as it goes (counts, losses, topics, metadata). Bad chunks (CRC,
+    decompression) are skipped; a truncated file ends at its last complete record.
+
+    Raises:
+        BagError: missing, empty or non-MCAP file.
+    """
+    path = Path(path)
+    report = report if report is not None else ReadReport()
+    stream = _open_bag(path)
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    last_time = None
+    try:
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
+                              record_size_limit=1 << 30)
+        records = reader.records
+        while True:
+            offset = report.bytes_read = stream.tell()
+            try:
+                record = next(records)
+            except StopIteration:
+                break
+            except (McapError, struct.error, ValueError, EOFError) as exc:
+                report.truncated = True
+                report.problem = f"unreadable record at byte {offset}: {type(exc).__name__}"
+                break
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except CRCValidationError:
+                    report.bad_chunks.append((offset, "CRC mismatch"))
+                    continue
+                except Exception as exc:  # noqa: BLE001 - any decompression failure
+                    report.bad_chunks.append((offset, f"cannot decode ({type(exc).__name__})"))
+                    continue
+                report.chunks += 1
+            else:
+                inner = [record]
+            for item in inner:
+                if isinstance(item, Schema):
+                    schemas[item.id] = item.name
+                elif isinstance(item, Channel):
+                    type_name = schemas.get(item.schema_id, "")
+                    channels[item.id] = (item.topic, type_name)
+                    report.topics[item.topic] = type_name
+                elif isinstance(item, Message):
+                    channel = channels.get(item.channel_id)
+                    if channel is None:
+                        continue
+                    if last_time is not None and item.log_time < last_time:
+                        report.non_monotonic += 1
+                    last_time = item.log_time
+                    if topics is not None and channel[0] not in topics:
+                        continue
+                    report.messages += 1
+                    yield BagMessage(channel[0], channel[1], item.log_time,
+                                     item.publish_time, item.data)
+                elif isinstance(item, Metadata):
+                    report.metadata[item.name] = dict(item.metadata)
+                elif isinstance(item, DataEnd):
+                    report.summary = True
+                elif isinstance(item, Footer):
+                    pass
+        if not report.summary and not report.truncated:
+            report.truncated = True
+            report.problem = "no data-end record"
+    finally:
+        stream.close()
