@@ -20,13 +20,17 @@ from __future__ import annotations
 import os
 import struct
 import time
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
+import lz4.frame
+import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from . import __version__
@@ -243,8 +247,7 @@ class BagWriter:
 # Reading
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
     """One message of a bag: topic, type, times [ns] and CDR payload."""
 
     topic: str
@@ -252,6 +255,62 @@ class BagMessage:
     log_time: int
     publish_time: int
     data: bytes
+
+
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_U16, _U32 = struct.Struct("<H"), struct.Struct("<I")
+
+
+def _chunk_payload(chunk: Chunk) -> bytes:
+    """Decompressed, CRC-checked chunk records (raises ValueError when damaged)."""
+    if chunk.compression == "zstd":
+        data = zstandard.ZstdDecompressor().decompress(
+            chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError("chunk size differs from its header")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("CRC mismatch")
+    return data
+
+
+def _string_at(buf: bytes, offset: int) -> tuple[str, int]:
+    (length,) = _U32.unpack_from(buf, offset)
+    start = offset + 4
+    return buf[start:start + length].decode("utf-8"), start + length
+
+
+def _chunk_records(buf: bytes):
+    """(opcode, parsed) for the schema, channel and message records of a chunk payload.
+
+    Parsed by hand with struct rather than with mcap's record classes: this is the
+    replay's hot loop, and the generic reader is several times slower per message.
+    """
+    offset, end = 0, len(buf)
+    while offset < end:
+        opcode, length = _RECORD_HEAD.unpack_from(buf, offset)
+        body = offset + 9
+        offset = body + length
+        if offset > end:
+            raise ValueError("record runs past the end of its chunk")
+        if opcode == _OP_MESSAGE:
+            channel_id, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(buf, body)
+            yield opcode, (channel_id, log_time, publish_time, buf[body + 22:offset])
+        elif opcode == _OP_CHANNEL:
+            channel_id, schema_id = struct.unpack_from("<HH", buf, body)
+            topic, _ = _string_at(buf, body + 4)
+            yield opcode, (channel_id, schema_id, topic)
+        elif opcode == _OP_SCHEMA:
+            (schema_id,) = _U16.unpack_from(buf, body)
+            name, _ = _string_at(buf, body + 2)
+            yield opcode, (schema_id, name)
 
 
 @dataclass
@@ -325,7 +384,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
     stream = _open_bag(path)
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
-    last_time = None
+    last_time = -1
     try:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
                               record_size_limit=1 << 30)
@@ -342,17 +401,33 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                 break
             if isinstance(record, Chunk):
                 try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except CRCValidationError:
-                    report.bad_chunks.append((offset, "CRC mismatch"))
-                    continue
-                except Exception as exc:  # noqa: BLE001 - any decompression failure
-                    report.bad_chunks.append((offset, f"cannot decode ({type(exc).__name__})"))
+                    parsed = list(_chunk_records(_chunk_payload(record)))
+                except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
+                    reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
+                    report.bad_chunks.append((offset, f"cannot decode ({reason})"))
                     continue
                 report.chunks += 1
-            else:
-                inner = [record]
-            for item in inner:
+                for opcode, fields in parsed:
+                    if opcode == _OP_MESSAGE:
+                        channel_id, log_time, publish_time, data = fields
+                        channel = channels.get(channel_id)
+                        if channel is None:
+                            continue
+                        if log_time < last_time:
+                            report.non_monotonic += 1
+                        last_time = log_time
+                        if topics is not None and channel[0] not in topics:
+                            continue
+                        report.messages += 1
+                        yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
+                    elif opcode == _OP_CHANNEL:
+                        channel_id, schema_id, topic = fields
+                        channels[channel_id] = (topic, schemas.get(schema_id, ""))
+                        report.topics[topic] = channels[channel_id][1]
+                    else:
+                        schemas[fields[0]] = fields[1]
+                continue
+            for item in [record]:
                 if isinstance(item, Schema):
                     schemas[item.id] = item.name
                 elif isinstance(item, Channel):
@@ -363,7 +438,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                     channel = channels.get(item.channel_id)
                     if channel is None:
                         continue
-                    if last_time is not None and item.log_time < last_time:
+                    if item.log_time < last_time:
                         report.non_monotonic += 1
                     last_time = item.log_time
                     if topics is not None and channel[0] not in topics:

@@ -29,7 +29,7 @@ NOT_ASSESSED_REASON = STATUS_TEXT[OUTSIDE_AERO_DATA]
 NODE_SNAP = 1e-9  # in units of the table step
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class Margin:
     """Stability margin of one stay for one wind.
 

@@ -159,7 +159,7 @@ class StaySpec:
     evaluator: MarginEvaluator
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class StayResult:
     """What the monitor says of one stay for one averaged wind.
 
@@ -191,7 +191,7 @@ class StayResult:
     level: Level
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class LevelChange:
     """A stay's (or the anemometer's, name "anemometer") level changed at ``time_ns``."""
 
@@ -202,7 +202,7 @@ class LevelChange:
     reason: str
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class WindAverage:
     """The averaged wind of the window ending at ``time_ns``.
 
@@ -222,7 +222,7 @@ class WindAverage:
     samples: int
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class Update:
     """Result of one accepted speed sample: the average and every stay's result."""
 

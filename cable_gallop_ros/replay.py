@@ -156,7 +156,12 @@ class _Outputs:
             for name, values in metadata.items():
                 self._bag.metadata(name, values)
 
-    def update(self, t_ns: int, update, monitor: WindMonitor) -> None:
+    @property
+    def active(self) -> bool:
+        """True when any output is written."""
+        return self._csv is not None or self._bag is not None
+
+    def update(self, t_ns: int, update) -> None:
         wind = update.wind
         if self._csv:
             for r in update.stays:
@@ -247,38 +252,43 @@ def replay_bag(
                 s.first_error_time = c.time_ns / 1e9
 
     try:
-        for count, msg in enumerate(read_bag(bag, report, {speed_topic, direction_topic})):
+        messages = updates = undecodable = 0
+        writing = outputs.active
+        on_speed, on_direction = monitor.on_speed, monitor.on_direction
+        for msg in read_bag(bag, report, {speed_topic, direction_topic}):
             t = msg.log_time
-            if summary.start_time is None:
+            if last_t is None:
                 summary.start_time = t / 1e9
             last_t = t
-            summary.wind_messages += 1
+            messages += 1
             try:
                 if msg.topic == speed_topic:
-                    update = monitor.on_speed(t, decode_scalar(msg.data, speed_type))
+                    update = on_speed(t, decode_scalar(msg.data, speed_type))
                 else:
-                    monitor.on_direction(t, decode_scalar(msg.data, direction_type))
+                    on_direction(t, decode_scalar(msg.data, direction_type))
                     update = None
             except BagError:
-                summary.undecodable += 1  # a payload that is not the topic's type
+                undecodable += 1  # a payload that is not the topic's type
                 continue
+            if progress is not None and messages % 8192 == 0:
+                progress(report.bytes_read, total)
             if update is None:
                 continue
-            summary.updates += 1
+            updates += 1
             for r in update.stays:
                 s = per_stay[r.name]
-                peak = r.peak_utilization
-                if not math.isnan(peak) and not (peak <= s.peak_utilization):
-                    s.peak_utilization = peak
-                if not math.isnan(r.least_margin) and not (r.least_margin >= s.least_margin):
+                if r.peak_utilization > s.peak_utilization or math.isnan(s.peak_utilization):
+                    s.peak_utilization = r.peak_utilization
+                if r.least_margin < s.least_margin or math.isnan(s.least_margin):
                     s.least_margin = r.least_margin
-            outputs.update(t, update, monitor)
+            if writing:
+                outputs.update(t, update)
             if update.changes:
                 account(update.changes)
                 outputs.alert(t, alert_json(update.changes, monitor.levels,
                                             monitor.input_level))
-            if progress is not None and count % 4096 == 0:
-                progress(report.bytes_read, total)
+        summary.wind_messages, summary.updates, summary.undecodable = (
+            messages, updates, undecodable)
         if last_t is not None:
             # Silence at the end of the bag: STALE is due once the timeout has passed.
             tail = monitor.check_stale(last_t + int(settings.stale_timeout * 1e9))
