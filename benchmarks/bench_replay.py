@@ -48,6 +48,15 @@ def write_bag(path: Path, hours: float, rate: float) -> int:
     return 2 * len(t)
 
 
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process [MB] (VmHWM: reset by exec, unlike ru_maxrss,
+    which a child inherits from the parent that forked it)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def child(kind: str, path: str) -> None:
     """Run one measurement and print JSON {seconds, messages, max_rss_mb}."""
     start = time.perf_counter()
@@ -71,7 +80,7 @@ def child(kind: str, path: str) -> None:
                              MonitorSettings())
         count = summary.wind_messages
     seconds = time.perf_counter() - start
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rss = _peak_rss_mb()
     print(json.dumps({"seconds": seconds, "messages": count, "max_rss_mb": rss}))
 
 

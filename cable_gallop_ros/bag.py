@@ -29,6 +29,7 @@ from typing import NamedTuple
 import lz4.frame
 import zstandard
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -159,6 +160,7 @@ class BagWriter:
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=kinds[compression], enable_crcs=True)
         self._writer.start(profile="ros2", library=f"cable_gallop_ros {__version__}")
+        self._writer.flush()  # the header reaches the disk at once: an early crash leaves MCAP
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._flush_interval = flush_interval
@@ -219,10 +221,7 @@ class BagWriter:
 
     def flush(self) -> None:
         """Write the open chunk now and sync the file to disk."""
-        # mcap's Writer closes chunks by size only; its private finaliser is the one
-        # way to bound the time data wait in memory (tested by the kill -9 test).
-        self._writer._Writer__finalize_chunk()  # noqa: SLF001
-        self._stream.flush()
+        self._writer.flush()  # closes the chunk in progress and writes what is buffered
         os.fsync(self._stream.fileno())
         self._pending_since = None
 
@@ -323,6 +322,7 @@ class ReadReport:
         truncated: the file ends before its footer (e.g. the recorder was killed).
         summary: the file has its summary section (closed properly).
         non_monotonic: messages whose log time is earlier than the one before.
+        orphaned: messages on channels never defined in the readable part (dropped).
         topics: topic -> type name of every channel seen.
         metadata: name -> values of the metadata records.
     """
@@ -337,6 +337,7 @@ class ReadReport:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     problem: str = ""
     bytes_read: int = 0
+    orphaned: int = 0
 
     def losses(self) -> list[str]:
         """Sentences describing every loss or irregularity (empty if none)."""
@@ -346,6 +347,9 @@ class ReadReport:
                        f"read {self.messages} messages up to the last complete chunk")
         for offset, reason in self.bad_chunks:
             out.append(f"chunk at byte {offset} skipped: {reason}")
+        if self.orphaned:
+            out.append(f"{self.orphaned} messages on channels whose definition was lost "
+                       "were dropped")
         if self.non_monotonic:
             out.append(f"{self.non_monotonic} messages have a log time earlier than the "
                        "message before them")
@@ -359,14 +363,36 @@ def _open_bag(path: Path):
         raise BagError(f"bag not found: {path}") from None
     except OSError as exc:
         raise BagError(f"cannot read bag {path}: {exc.strerror}") from None
+    if path.is_dir():
+        raise BagError(f"{path} is a folder, not an MCAP file (a rosbag2 folder? give the "
+                       ".mcap file inside it)")
     if size == 0:
         raise BagError(f"{path} is empty (0 bytes): not an MCAP bag")
-    stream = open(path, "rb")  # noqa: SIM115 (closed by read_bag)
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 (closed by read_bag)
+    except OSError as exc:
+        hint = " (a rosbag2 folder? give the .mcap file inside it)" if path.is_dir() else ""
+        raise BagError(f"cannot read bag {path}: {exc.strerror}{hint}") from None
     if stream.read(8) != b"\x89MCAP0\r\n":
         stream.close()
         raise BagError(f"{path} is not an MCAP file (no MCAP magic at its start)")
     stream.seek(0)
     return stream
+
+
+def _summary_definitions(stream) -> tuple[dict[int, str], dict[int, tuple[str, str]]]:
+    """Schema names and channels from the summary section, if the file has one."""
+    try:
+        summary = make_reader(stream).get_summary()
+    except Exception:  # noqa: BLE001 - no or damaged summary: read without it
+        summary = None
+    finally:
+        stream.seek(0)
+    if summary is None:
+        return {}, {}
+    schemas = {k: v.name for k, v in summary.schemas.items()}
+    channels = {k: (c.topic, schemas.get(c.schema_id, "")) for k, c in summary.channels.items()}
+    return schemas, channels
 
 
 def read_bag(path: str | Path, report: ReadReport | None = None,
@@ -382,8 +408,11 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
     path = Path(path)
     report = report if report is not None else ReadReport()
     stream = _open_bag(path)
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    # Schemas and channels are written once, in the first chunk that uses them; the
+    # summary repeats them, so a damaged first chunk does not orphan later messages.
+    schemas, channels = _summary_definitions(stream)
+    for topic, type_name in channels.values():
+        report.topics[topic] = type_name
     last_time = -1
     try:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
@@ -412,6 +441,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                         channel_id, log_time, publish_time, data = fields
                         channel = channels.get(channel_id)
                         if channel is None:
+                            report.orphaned += 1
                             continue
                         if log_time < last_time:
                             report.non_monotonic += 1
@@ -437,6 +467,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                 elif isinstance(item, Message):
                     channel = channels.get(item.channel_id)
                     if channel is None:
+                        report.orphaned += 1
                         continue
                     if item.log_time < last_time:
                         report.non_monotonic += 1
