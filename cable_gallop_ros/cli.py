@@ -100,7 +100,7 @@ def _add_direction_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _progress_printer(label: str):
-    """Progress on stderr for long builds (only on a terminal)."""
+    """A progress bar on stderr for long work (only on a terminal)."""
     if not sys.stderr.isatty():
         return None
     last = [0.0]
@@ -109,8 +109,11 @@ def _progress_printer(label: str):
         now = time.monotonic()
         if done == total or now - last[0] > 0.2:
             last[0] = now
+            fraction = done / total if total else 1.0
+            bar = "#" * int(30 * fraction)
             end = "\n" if done == total else ""
-            print(f"\r{label}: {done}/{total}", end=end, file=sys.stderr, flush=True)
+            print(f"\r{label} [{bar:<30}] {fraction:6.1%}", end=end, file=sys.stderr,
+                  flush=True)
 
     return report
 
@@ -625,7 +628,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     stays, settings = _replay_stays_and_settings(args)
     summary = replay_bag(args.bag, stays, settings, args.speed_topic, args.direction_topic,
                          csv_path=args.csv, mcap_path=args.mcap,
-                         progress=_progress_printer("replay [bytes]"))
+                         progress=_progress_printer("replay"))
     print(dumps(summary) if args.json else summary_text(summary))
     return 0
 
@@ -661,6 +664,89 @@ def cmd_record(args: argparse.Namespace) -> int:
                            echo=lambda line: print(line, file=sys.stderr))
     for topic, count in counts.items():
         print(f"{topic}: {count} messages", file=sys.stderr)
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# pictures: plot and report
+
+
+def _replay_rows(args: argparse.Namespace, bag: str):
+    import tempfile
+
+    from .replay import read_replay_csv, replay_bag
+
+    stays, settings = _replay_stays_and_settings(args)
+    with tempfile.TemporaryDirectory() as folder:
+        csv_path = Path(folder) / "replay.csv"
+        summary = replay_bag(bag, stays, settings, args.speed_topic, args.direction_topic,
+                             csv_path=str(csv_path), progress=_progress_printer("replay"))
+        return summary, read_replay_csv(csv_path), stays
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from . import plots
+
+    model = load_model(args.model)
+    if args.kind == "static":
+        paths = plots.save(plots.figure_static(model), args.output, "static")
+    elif args.kind == "eigen":
+        theta = _theta_of(args, model.chord_bearing)
+        paths = plots.save(plots.figure_eigen(model, theta), args.output, "eigen")
+    else:
+        wind = None
+        if args.wind:
+            _, rows, stays = _replay_rows(args, args.wind)
+            wind = plots.rose_wind_from_csv(rows, stays[0].name)
+        paths = plots.save(plots.figure_rose(model, wind), args.output, "rose")
+    for path in paths:
+        print(path)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from . import plots
+
+    model = load_model(args.model)
+    summary, rows, stays = _replay_rows(args, args.bag)
+    stay = stays[0].name
+    data = summary.to_json()
+    mine = data["stays"][stay]
+    mask = rows["stay"] == stay
+    stay_rows = {k: v[mask] for k, v in rows.items()}
+    table = {
+        "bag": data["bag"],
+        "stay": stay,
+        "bag duration [s]": data["duration"],
+        "wind messages": data["wind_messages"],
+        "first ERROR after [s]": mine["first_error_after"] if mine["first_error_after"]
+        is not None else "never",
+        "peak utilisation [-]": mine["peak_utilization"],
+        "least margin [m/s]": mine["least_margin"],
+        "final level": mine["final_level"],
+    }
+    table |= {f"time in {k} [s]": v for k, v in sorted(mine["seconds_in_level"].items())}
+    table |= {f"rejected {k}": v for k, v in data["rejected"].items()}
+    for k, loss in enumerate(data["losses"]):
+        table[f"loss {k + 1}"] = loss
+    figures = [("Timeline", plots.figure_timeline(stay_rows, stay, data["changes"])),
+               ("Stability rose with the bag's wind",
+                plots.figure_rose(model, plots.rose_wind_from_csv(rows, stay)))]
+    provenance = {
+        "model id": model.model_id,
+        "cable": model.cable_name,
+        "coefficient set": model.aero.name,
+        "coefficient provenance": json.dumps(model.aero.provenance, indent=1)[:4000],
+        "model software": model.provenance.get("software"),
+        "model created": model.provenance.get("created_utc"),
+        "level changes": json.dumps(data["changes"], indent=1)[:8000],
+    }
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    page = out / "report.html"
+    page.write_text(plots.report_html(f"Dry-galloping replay report: {stay}", table, figures,
+                                      provenance), encoding="utf-8")
+    print(page)
     return 0
 
 
@@ -784,6 +870,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flush-interval", type=float, default=1.0,
                    help="longest time data wait in memory [s]")
     p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("plot", help="figures: static (Fig. 2), eigen (Fig. 3), rose")
+    p.add_argument("kind", choices=("static", "eigen", "rose"))
+    p.add_argument("model", help="model file from `precompute`")
+    p.add_argument("-o", "--output", required=True, help="folder for the PNG and SVG files")
+    _add_direction_options(p)
+    p.add_argument("--wind", help="rose: overlay the wind samples of this bag, by level")
+    p.add_argument("--params", help="rose --wind: node parameters YAML")
+    p.set_defaults(func=cmd_plot, stay=None, set=None, speed_topic=None, direction_topic=None)
+
+    p = sub.add_parser("report", help="self-contained HTML report of a bag's replay")
+    p.add_argument("bag")
+    p.add_argument("--model", required=True, help="model file from `precompute`")
+    p.add_argument("--stay", help="stay name (default: the model's cable)")
+    p.add_argument("--params", help="node parameters YAML (default config/monitor.yaml)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE")
+    p.add_argument("--speed-topic")
+    p.add_argument("--direction-topic")
+    p.add_argument("-o", "--output", required=True, help="folder for report.html")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("demo", help="play the storm bag into the monitor node on the "
                        "paper's stay and echo its margins")

@@ -74,6 +74,7 @@ class PrecomputedModel:
         table: V_cr and damping over direction.
         static: summary numbers of the catenary (SI, see :func:`static_summary`).
         modes: nodes and nodal shapes: {"nodes": [...], "v1": {...}, ...}.
+        static_profile: sampled shape, tension and curvature (see :func:`static_profile`).
         design_point: V_cr of the configured report cases at the design theta
             ({"theta_deg", "alpha_deg", "beta_deg", "assessed", "cases": [...]}).
         provenance: inputs and software that produced the file.
@@ -89,6 +90,7 @@ class PrecomputedModel:
     table: DirectionTable
     static: dict
     modes: dict
+    static_profile: dict
     design_point: dict
     provenance: dict
 
@@ -114,6 +116,19 @@ def static_summary(static: StaticConfiguration) -> dict:
         "kappa_max": float(kappa.max()),
         "reference_frequency": float(static.cable.reference_frequency),
         "axial_stiffness": float(static.cable.axial_stiffness),
+    }
+
+
+def static_profile(static: StaticConfiguration, points: int = 101) -> dict:
+    """Sampled static shape: s/l [-], x, y [m], tau, kappa [-] (the paper's Fig. 2a/b)."""
+    s = np.linspace(0.0, 1.0, points)
+    x, y = static.position(s * static.cable.cable_length)
+    return {
+        "s": s.tolist(),
+        "x": x.tolist(),
+        "y": y.tolist(),
+        "tau": static.nondimensional_tension(s).tolist(),
+        "kappa": static.nondimensional_curvature(s).tolist(),
     }
 
 
@@ -206,6 +221,7 @@ def build_model(config: CableConfig, modes: list[str] | None = None, progress=No
         table=table,
         static=static_summary(static),
         modes=mode_data,
+        static_profile=static_profile(static),
         design_point=design_point,
         provenance=provenance,
     )
@@ -294,6 +310,7 @@ def model_to_payload(model: PrecomputedModel) -> dict:
             "damping_rows": assessed.tolist(),
             "damping_ratio": [t.damping_ratio[k].tolist() for k in assessed],
         },
+        "static_profile": model.static_profile,
         "design_point": model.design_point,
         "provenance": model.provenance,
     }
@@ -535,6 +552,14 @@ def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
         table=table,
         static=static,
         modes=r.get(p, "modes", dict),
+        static_profile=_profile(p, r),
         design_point=r.get(p, "design_point", dict),
         provenance=r.get(p, "provenance", dict),
     )
+
+
+def _profile(p: dict, r: _Reader) -> dict:
+    """The static profile, every array checked to the same length."""
+    count = len(r.get(p, "static_profile.s", list))
+    return {key: r.array(p, f"static_profile.{key}", (count,)).tolist()
+            for key in ("s", "x", "y", "tau", "kappa")}

@@ -347,3 +347,18 @@ def summary_text(summary: ReplaySummary) -> str:
 def dumps(summary: ReplaySummary) -> str:
     """The summary as JSON text."""
     return json.dumps(summary.to_json(), indent=2, allow_nan=False)
+
+
+def read_replay_csv(path: str | Path) -> dict:
+    """The CSV written by :func:`replay_bag` as columns (numpy arrays; text columns kept)."""
+    import numpy as np
+
+    with open(path, newline="", encoding="utf-8") as handle:
+        reader = csv.reader(handle)
+        header = next(reader)
+        if tuple(header) != CSV_FIELDS:
+            raise BagError(f"{path} is not a replay CSV (columns {header})")
+        columns = list(zip(*reader)) or [()] * len(header)
+    text = {"stay", "level", "assessed"}
+    return {name: np.array(col, dtype=object if name in text else float)
+            for name, col in zip(header, columns)}

@@ -1,0 +1,290 @@
+"""Figures: the paper's Fig. 2 and Fig. 3 for a model, the stability rose, the replay report.
+
+Every function returns a matplotlib Figure built from the model's own numbers
+(the tests read the plotted data back and compare them with the model);
+:func:`save` writes PNG and SVG. Headless: the Agg backend, no display needed.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+from scipy.interpolate import BarycentricInterpolator  # noqa: E402
+
+from .mechanics.aero import (  # noqa: E402
+    direction_from_theta,
+    horizontal_wind_local,
+    linear_damping_matrix,
+    wind_angles,
+)
+from .mechanics.stability import StabilityProblem  # noqa: E402
+from .model_file import PrecomputedModel  # noqa: E402
+
+LEVEL_COLOURS = {"OK": "tab:green", "WARN": "tab:orange", "ERROR": "tab:red",
+                 "STALE": "tab:gray", "NOT_ASSESSED": "tab:purple"}
+
+
+def save(figure: Figure, folder: str | Path, stem: str) -> list[Path]:
+    """Write ``figure`` as STEM.png and STEM.svg into ``folder``; returns the paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for suffix in ("png", "svg"):
+        path = folder / f"{stem}.{suffix}"
+        figure.savefig(path, dpi=120, bbox_inches="tight")
+        paths.append(path)
+    plt.close(figure)
+    return paths
+
+
+def _mode_curve(model: PrecomputedModel, label: str, samples: int = 201):
+    nodes = np.asarray(model.modes["nodes"])
+    shape = np.asarray(model.modes[label]["shape"])
+    s = np.linspace(0.0, 1.0, samples)
+    return s, BarycentricInterpolator(nodes, shape)(s)
+
+
+def figure_static(model: PrecomputedModel) -> Figure:
+    """Paper Fig. 2: (a) static shape and chord, (b) tau(s) and kappa(s), (c) modes."""
+    profile = model.static_profile
+    fig, (ax_a, ax_b, ax_c) = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig.suptitle(f"Static configuration and linear modes of {model.cable_name} "
+                 f"(model {model.model_id})")
+    x, y = np.asarray(profile["x"]), np.asarray(profile["y"])
+    ax_a.plot(x, y, color="tab:blue", label="static shape")
+    ax_a.plot([x[0], x[-1]], [y[0], y[-1]], color="tab:orange", label="chord")
+    ax_a.set(xlabel="x [m]", ylabel="y [m]", title="(a) static configuration")
+    ax_a.set_aspect("equal")
+    ax_a.legend()
+    s = np.asarray(profile["s"])
+    ax_b.plot(s, profile["tau"], color="tab:blue", label="τ = T/EA")
+    ax_b.set(xlabel="s / l [-]", ylabel="τ [-]", title="(b) pre-stress and curvature")
+    ax_k = ax_b.twinx()
+    ax_k.plot(s, profile["kappa"], color="tab:pink", label="κ = κ̄ l")
+    ax_k.set_ylabel("κ [-]")
+    lines = ax_b.get_lines() + ax_k.get_lines()
+    ax_b.legend(lines, [line.get_label() for line in lines], loc="upper center")
+    colours = {"v1": "tab:green", "v2": "tab:blue", "w1": "tab:orange", "w2": "tab:olive"}
+    for label in ("v1", "v2", "w1", "w2"):
+        if label in model.modes:
+            sm, psi = _mode_curve(model, label)
+            omega = model.modes[label]["frequency"]
+            ax_c.plot(sm, psi, color=colours[label], label=f"ψ_{label} (ω = {omega:.4f})",
+                      linestyle="-" if label[0] == "v" else "--")
+    ax_c.set(xlabel="s / l [-]", ylabel="ψ [-] (∫ψ² ds = 1)", title="(c) linear modes")
+    ax_c.legend()
+    fig.tight_layout()
+    return fig
+
+
+def critical_curves(model: PrecomputedModel, theta: float, labels: list[str],
+                    speeds: np.ndarray):
+    """(real parts per speed sorted descending, critical point or None) for a mode set."""
+    alpha, beta = wind_angles(horizontal_wind_local(theta, model.inclination))
+    if not model.aero.is_valid(beta):
+        raise ValueError(f"theta = {math.degrees(theta):.2f} deg (beta = "
+                         f"{math.degrees(float(beta)):.2f} deg) is outside the aerodynamic "
+                         "data's validity: not assessed")
+    problem = StabilityProblem(model.galerkin.subset(labels),
+                               linear_damping_matrix(alpha, beta, model.aero), float(beta),
+                               model.speed_factor)
+    values = problem.eigenvalues(speeds)
+    upper = np.where(values.imag >= 0.0, values.real, np.nan)
+    real = -np.sort(-np.nan_to_num(upper, nan=-np.inf), axis=1)[:, : len(labels)]
+    return real, problem.critical_point(model.table.max_speed)
+
+
+def figure_eigen(model: PrecomputedModel, theta: float,
+                 speeds: np.ndarray | None = None) -> Figure:
+    """Paper Fig. 3 at wind angle ``theta`` [rad]: (a) single-mode real parts with the
+    critical points, (b) the resonant pair (v1, w2), (c) its critical mode."""
+    speeds = np.linspace(10.0, 20.0, 201) if speeds is None else np.asarray(speeds)
+    fig, (ax_a, ax_b, ax_c) = plt.subplots(1, 3, figsize=(15, 4.2))
+    direction = math.degrees(float(direction_from_theta(theta, model.chord_bearing)))
+    fig.suptitle(f"Eigenvalues against wind speed, {model.cable_name}, θ = "
+                 f"{math.degrees(theta):.2f}° (wind from {direction:.1f}°), coefficients "
+                 f"{model.aero.name}")
+    markers = {"v": "o", "w": "s"}
+    for label in [x for x in ("v1", "v2", "w1", "w2") if x in model.galerkin.labels]:
+        real, point = critical_curves(model, theta, [label], speeds)
+        colour = "tab:blue" if label[0] == "v" else "tab:orange"
+        ax_a.plot(speeds, real[:, 0], color=colour,
+                  linestyle="-" if label.endswith("1") else ":", label=f"ψ_{label}")
+        if point is not None and speeds[0] <= point.speed <= speeds[-1]:
+            ax_a.plot([point.speed], [0.0], marker=markers[label[0]], color="black",
+                      linestyle="none", label=f"V_cr ψ_{label} = {point.speed:.2f} m/s")
+    ax_a.axhline(0.0, color="gray", linewidth=0.8)
+    ax_a.set(xlabel="reference wind speed V [m/s]", ylabel="Re λ [-] (time unit 1/ω0)",
+             title="(a) single-mode models")
+    ax_a.legend(fontsize=8)
+    pair = ["v1", "w2"]
+    real, point = critical_curves(model, theta, pair, speeds)
+    ax_b.plot(speeds, real[:, 0], color="tab:green", label="critical eigenvalue")
+    ax_b.plot(speeds, real[:, 1], color="tab:blue", label="other eigenvalue")
+    if point is not None:
+        ax_b.plot([point.speed], [0.0], marker="o", color="black", linestyle="none",
+                  label=f"V_cr = {point.speed:.2f} m/s")
+    ax_b.axhline(0.0, color="gray", linewidth=0.8)
+    ax_b.set(xlabel="reference wind speed V [m/s]", ylabel="Re λ [-]",
+             title="(b) two-mode model (ψ_v1, ψ_w2)")
+    ax_b.legend(fontsize=8)
+    if point is not None:
+        nodes = np.asarray(model.modes["nodes"])
+        s = np.linspace(0.0, 1.0, 201)
+        v = np.zeros(len(s), complex)
+        w = np.zeros(len(s), complex)
+        for label, q in zip(point.labels, point.modal_vector):
+            curve = BarycentricInterpolator(nodes, np.asarray(model.modes[label]["shape"]))(s)
+            if label[0] == "v":
+                v += q * curve
+            else:
+                w += q * curve
+        ax_c.plot(s, v.real, color="tab:orange", label="v, real")
+        ax_c.plot(s, v.imag, color="tab:orange", linestyle="--", label="v, imaginary")
+        ax_c.plot(s, w.real, color="tab:blue", label="w, real")
+        ax_c.plot(s, w.imag, color="tab:blue", linestyle="--", label="w, imaginary")
+        ax_c.legend(fontsize=8)
+    ax_c.set(xlabel="s / l [-]", ylabel="mode component [-]",
+             title="(c) critical mode of (ψ_v1, ψ_w2)")
+    fig.tight_layout()
+    return fig
+
+
+def figure_rose(model: PrecomputedModel, wind=None, v_max: float | None = None) -> Figure:
+    """V_cr against compass direction (wind from), the chord drawn, unassessed shaded.
+
+    Args:
+        model: the model.
+        wind: optional (direction_from [deg], reference speed V [m/s], level names)
+            arrays to overlay, coloured by level.
+        v_max: radial limit [m/s] (default: from the data).
+    """
+    table = model.table
+    directions = np.asarray(direction_from_theta(table.theta, model.chord_bearing))
+    order = np.argsort(directions)
+    directions = directions[order]
+    critical = table.critical_speed[order]
+    assessed = table.assessed[order]
+    finite = critical[np.isfinite(critical)]
+    top = v_max or (float(np.nanmax(finite)) * 1.15 if len(finite) else 30.0)
+    fig = plt.figure(figsize=(7, 7))
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")
+    ax.set_theta_direction(-1)
+    shown = np.where(assessed & np.isfinite(critical), critical, np.nan)
+    ax.plot(directions, shown, color="tab:red", linewidth=1.5, label="V_cr [m/s]")
+    # Shade each run of unassessed directions as one wedge (few patches, small SVG).
+    step = table.step
+    flags = np.concatenate([[False], ~assessed, [False]])
+    starts = np.flatnonzero(flags[1:-1] & ~flags[:-2])
+    ends = np.flatnonzero(flags[1:-1] & ~flags[2:])
+    for a, b in zip(starts, ends):
+        width = (b - a + 1) * step
+        ax.bar(directions[a] - step / 2 + width / 2, top, width=width, color="lightgray",
+               alpha=0.5, linewidth=0)
+    bearing = model.chord_bearing
+    ax.plot([bearing + math.pi, bearing], [top, top], color="black", linewidth=0)
+    ax.annotate("", xy=(bearing, 0.9 * top), xytext=(bearing + math.pi, 0.9 * top),
+                arrowprops={"arrowstyle": "->", "color": "black", "linewidth": 1.5})
+    ax.plot([], [], color="black", label="chord in plan, lower → upper anchorage")
+    if wind is not None:
+        wd, wv, levels = (np.asarray(x) for x in wind)
+        for level, colour in LEVEL_COLOURS.items():
+            mask = levels == level
+            if np.any(mask):
+                ax.scatter(np.radians(wd[mask]), wv[mask], s=4, color=colour,
+                           label=f"wind samples: {level}")
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Patch(color="lightgray", alpha=0.5))
+    labels.append("not assessed (outside the aerodynamic data)")
+    ax.set_ylim(0.0, top)
+    ax.set_title(f"Critical wind speed by direction (wind from), {model.cable_name}\n"
+                 f"coefficients {model.aero.name}; radius V [m/s]")
+    ax.legend(handles, labels, loc="lower left", bbox_to_anchor=(-0.15, -0.18), fontsize=8)
+    return fig
+
+
+def figure_timeline(rows: dict[str, np.ndarray], stay: str, changes: list[dict]) -> Figure:
+    """Replay timeline of one stay: wind, V_cr, utilisation, levels shaded, first ERROR."""
+    t = rows["time_s"] - rows["time_s"][0]
+    fig, (ax_v, ax_d, ax_u) = plt.subplots(3, 1, figsize=(12, 8), sharex=True)
+    fig.suptitle(f"Replay timeline of {stay}")
+    ax_v.plot(t, rows["reference_speed"], color="tab:blue", label="mean wind speed V [m/s]")
+    ax_v.plot(t, rows["critical_speed"], color="tab:red", label="V_cr at the mean direction")
+    ax_v.set_ylabel("speed [m/s]")
+    ax_v.legend(fontsize=8)
+    ax_d.plot(t, rows["direction_deg"], color="tab:green", label="mean direction (from)")
+    ax_d.set_ylabel("direction [deg]")
+    ax_d.legend(fontsize=8)
+    ax_u.plot(t, rows["peak_utilization"], color="tab:purple",
+              label="V/V_cr (least over the spread)")
+    ax_u.plot(t, rows["utilization"], color="tab:gray", linewidth=0.8,
+              label="V/V_cr at the mean direction")
+    ax_u.axhline(1.0, color="tab:red", linewidth=0.8)
+    ax_u.set(ylabel="utilisation [-]", xlabel="time since the start of the bag [s]")
+    start = rows["time_s"][0]
+    levels = rows["level"]
+    edges = np.flatnonzero(levels[1:] != levels[:-1]) + 1
+    bounds = np.concatenate([[0], edges, [len(levels)]])
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        colour = LEVEL_COLOURS.get(str(levels[a]), "white")
+        for ax in (ax_v, ax_d, ax_u):
+            ax.axvspan(t[a], t[b - 1], color=colour, alpha=0.12, linewidth=0)
+    first_error = next((c["time"] for c in changes
+                        if c["name"] == stay and c["to"] == "ERROR"), None)
+    if first_error is not None:
+        for ax in (ax_v, ax_d, ax_u):
+            ax.axvline(first_error - start, color="tab:red", linestyle="--")
+        ax_u.annotate("first ERROR", (first_error - start, 1.0), color="tab:red")
+    ax_u.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def figure_data_uri(figure: Figure) -> str:
+    """PNG of ``figure`` as a data: URI (for self-contained HTML)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100, bbox_inches="tight")
+    plt.close(figure)
+    return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def report_html(title: str, summary: dict, figures: list[tuple[str, Figure]],
+                provenance: dict) -> str:
+    """A self-contained HTML page: summary table, embedded figures, provenance."""
+    def cell(value) -> str:
+        return html.escape(f"{value:.3f}" if isinstance(value, float) else str(value))
+
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+             "</title><style>body{font-family:sans-serif;margin:2em}table{border-collapse:"
+             "collapse}td,th{border:1px solid #ccc;padding:4px 8px}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1><h2>Summary</h2><table>"]
+    for key, value in summary.items():
+        parts.append(f"<tr><th>{html.escape(str(key))}</th><td>{cell(value)}</td></tr>")
+    parts.append("</table>")
+    for caption, figure in figures:
+        parts.append(f"<h2>{html.escape(caption)}</h2><img alt='{html.escape(caption)}' "
+                     f"src='{figure_data_uri(figure)}'>")
+    parts.append("<h2>Provenance</h2><table>")
+    for key, value in provenance.items():
+        parts.append(f"<tr><th>{html.escape(str(key))}</th><td><pre>{html.escape(str(value))}"
+                     "</pre></td></tr>")
+    parts.append("</table></body></html>")
+    return "".join(parts)
+
+
+def rose_wind_from_csv(rows: dict[str, np.ndarray], stay: str):
+    """(direction_from, V, level) arrays of one stay from replay rows, for figure_rose."""
+    mask = rows["stay"] == stay
+    return rows["direction_deg"][mask], rows["reference_speed"][mask], rows["level"][mask]
