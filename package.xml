@@ -18,6 +18,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <!--
     mcap and mcap-ros2-support have no standard rosdep keys; they are pip
     dependencies declared in setup.py (install_requires).

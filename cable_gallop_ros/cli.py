@@ -684,8 +684,17 @@ def _replay_rows(args: argparse.Namespace, bag: str):
         return summary, read_replay_csv(csv_path), stays
 
 
+def _plots():
+    try:
+        from . import plots
+    except ImportError as exc:
+        raise UserError(f"the figures need matplotlib ({exc}); install it with "
+                        "pip install 'cable_gallop_ros[plot]'") from None
+    return plots
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
-    from . import plots
+    plots = _plots()
 
     model = load_model(args.model)
     if args.kind == "static":
@@ -705,7 +714,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from . import plots
+    plots = _plots()
 
     model = load_model(args.model)
     summary, rows, stays = _replay_rows(args, args.bag)
