@@ -738,7 +738,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     table |= {f"rejected {k}": v for k, v in data["rejected"].items()}
     for k, loss in enumerate(data["losses"]):
         table[f"loss {k + 1}"] = loss
-    figures = [("Timeline", plots.figure_timeline(stay_rows, stay, data["changes"])),
+    figures = [("Timeline", plots.figure_timeline(stay_rows, stay, data["changes"],
+                                                  start=summary.start_time)),
                ("Stability rose with the bag's wind",
                 plots.figure_rose(model, plots.rose_wind_from_csv(rows, stay)))]
     provenance = {

@@ -110,6 +110,7 @@ def figure_eigen(model: PrecomputedModel, theta: float,
     """Paper Fig. 3 at wind angle ``theta`` [rad]: (a) single-mode real parts with the
     critical points, (b) the resonant pair (v1, w2), (c) its critical mode."""
     speeds = np.linspace(10.0, 20.0, 201) if speeds is None else np.asarray(speeds)
+    critical_curves(model, theta, ["v1"], speeds[:1])  # refuses an unassessed wind first
     fig, (ax_a, ax_b, ax_c) = plt.subplots(1, 3, figsize=(15, 4.2))
     direction = math.degrees(float(direction_from_theta(theta, model.chord_bearing)))
     fig.suptitle(f"Eigenvalues against wind speed, {model.cable_name}, θ = "
@@ -178,6 +179,8 @@ def figure_rose(model: PrecomputedModel, wind=None, v_max: float | None = None) 
     assessed = table.assessed[order]
     finite = critical[np.isfinite(critical)]
     top = v_max or (float(np.nanmax(finite)) * 1.15 if len(finite) else 30.0)
+    if v_max is None and wind is not None and len(wind[1]):
+        top = max(top, 1.05 * float(np.nanmax(np.asarray(wind[1], dtype=float))))
     fig = plt.figure(figsize=(7, 7))
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("N")
@@ -215,9 +218,17 @@ def figure_rose(model: PrecomputedModel, wind=None, v_max: float | None = None) 
     return fig
 
 
-def figure_timeline(rows: dict[str, np.ndarray], stay: str, changes: list[dict]) -> Figure:
-    """Replay timeline of one stay: wind, V_cr, utilisation, levels shaded, first ERROR."""
-    t = rows["time_s"] - rows["time_s"][0]
+def figure_timeline(rows: dict[str, np.ndarray], stay: str, changes: list[dict],
+                    start: float | None = None) -> Figure:
+    """Replay timeline of one stay: wind, V_cr, utilisation, levels shaded, first ERROR.
+
+    Args:
+        rows: replay CSV columns of this stay.
+        stay: its name; changes: the replay's level changes.
+        start: bag start time [s] (default: the first row's time).
+    """
+    start = rows["time_s"][0] if start is None else start
+    t = rows["time_s"] - start
     fig, (ax_v, ax_d, ax_u) = plt.subplots(3, 1, figsize=(12, 8), sharex=True)
     fig.suptitle(f"Replay timeline of {stay}")
     ax_v.plot(t, rows["reference_speed"], color="tab:blue", label="mean wind speed V [m/s]")
@@ -233,14 +244,13 @@ def figure_timeline(rows: dict[str, np.ndarray], stay: str, changes: list[dict])
               label="V/V_cr at the mean direction")
     ax_u.axhline(1.0, color="tab:red", linewidth=0.8)
     ax_u.set(ylabel="utilisation [-]", xlabel="time since the start of the bag [s]")
-    start = rows["time_s"][0]
     levels = rows["level"]
     edges = np.flatnonzero(levels[1:] != levels[:-1]) + 1
     bounds = np.concatenate([[0], edges, [len(levels)]])
     for a, b in zip(bounds[:-1], bounds[1:]):
         colour = LEVEL_COLOURS.get(str(levels[a]), "white")
-        for ax in (ax_v, ax_d, ax_u):
-            ax.axvspan(t[a], t[b - 1], color=colour, alpha=0.12, linewidth=0)
+        for ax in (ax_v, ax_d, ax_u):  # each band runs to the next change
+            ax.axvspan(t[a], t[min(b, len(t) - 1)], color=colour, alpha=0.12, linewidth=0)
     first_error = next((c["time"] for c in changes
                         if c["name"] == stay and c["to"] == "ERROR"), None)
     if first_error is not None:
@@ -264,6 +274,8 @@ def report_html(title: str, summary: dict, figures: list[tuple[str, Figure]],
                 provenance: dict) -> str:
     """A self-contained HTML page: summary table, embedded figures, provenance."""
     def cell(value) -> str:
+        if value is None:
+            return "n/a"
         return html.escape(f"{value:.3f}" if isinstance(value, float) else str(value))
 
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
