@@ -244,7 +244,7 @@ def replay_bag(
                 continue
             s = per_stay[c.name]
             s.level_changes += 1
-            level, since = level_since.get(c.name, (c.previous, c.time_ns))
+            level, since = level_since[c.name]
             key = level.name
             s.seconds_in_level[key] = s.seconds_in_level.get(key, 0.0) + (c.time_ns - since) / 1e9
             level_since[c.name] = (c.level, c.time_ns)
@@ -259,6 +259,8 @@ def replay_bag(
             t = msg.log_time
             if last_t is None:
                 summary.start_time = t / 1e9
+                # Every stay is STALE from the start of the bag until its first level.
+                level_since.update({x.name: (Level.STALE, t) for x in stays})
             last_t = t
             messages += 1
             try:
