@@ -523,7 +523,8 @@ def cmd_wind(args: argparse.Namespace) -> int:
     try:
         print(f"publishing {recipe.count} samples at {recipe.rate:g} Hz on "
               f"{args.speed_topic} and {args.direction_topic}", file=sys.stderr)
-        sent = publish_wind(node, recipe, args.speed_topic, args.direction_topic, args.type)
+        sent = publish_wind(node, recipe, args.speed_topic, args.direction_topic, args.type,
+                            wait_for_subscribers=args.wait)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -838,6 +839,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-topic", default="/wind/speed")
     p.add_argument("--direction-topic", default="/wind/direction")
     p.add_argument("--type", choices=("Float64", "Float32"), default="Float64")
+    p.add_argument("--wait", type=float, default=5.0,
+                   help="wait up to this long for subscribers before publishing [s]")
     p.set_defaults(func=cmd_wind)
 
     p = sub.add_parser("synth-wind", help="write a synthetic wind bag (MCAP) from a recipe")

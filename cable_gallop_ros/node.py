@@ -308,9 +308,14 @@ class _Recorder:
                           encode_float64(value))
 
     def record_message(self, topic: str, type_name: str, qos: str, msg, t_ns: int) -> None:
+        """Record ``msg``; its publish time is its header stamp where it has one."""
         from rclpy.serialization import serialize_message
 
-        self.writer.write(self._channel(topic, type_name, qos), t_ns, serialize_message(msg))
+        header = getattr(msg, "header", None)
+        publish = None if header is None else (
+            header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+        self.writer.write(self._channel(topic, type_name, qos), t_ns, serialize_message(msg),
+                          publish_time_ns=publish)
 
     def flush_if_due(self) -> None:
         self.writer.flush_if_due()

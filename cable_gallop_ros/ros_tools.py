@@ -49,6 +49,7 @@ def publish_wind(
     message_type: str = "Float64",
     wait=time.sleep,
     should_stop=None,
+    wait_for_subscribers: float = 0.0,
 ) -> int:
     """Publish ``recipe`` in real time from ``node``; returns the samples sent.
 
@@ -59,14 +60,21 @@ def publish_wind(
         message_type: "Float64" or "Float32".
         wait: callable(seconds) used between samples (e.g. to spin the node).
         should_stop: optional callable() -> bool checked every sample.
+        wait_for_subscribers: wait up to this long [s] for a subscriber on both topics
+            before the first sample (as `ros2 topic pub` does).
     """
-    from rclpy.qos import qos_profile_sensor_data
     from std_msgs.msg import Float32, Float64
 
     msg_class = Float64 if message_type == "Float64" else Float32
     times, speeds, directions = generate(recipe)
-    speed_pub = node.create_publisher(msg_class, speed_topic, qos_profile_sensor_data)
-    direction_pub = node.create_publisher(msg_class, direction_topic, qos_profile_sensor_data)
+    # Reliable: it matches the node's best-effort inputs and a default (reliable) echo alike.
+    speed_pub = node.create_publisher(msg_class, speed_topic, 10)
+    direction_pub = node.create_publisher(msg_class, direction_topic, 10)
+    deadline = time.monotonic() + wait_for_subscribers
+    while time.monotonic() < deadline and not (
+        speed_pub.get_subscription_count() and direction_pub.get_subscription_count()
+    ):
+        wait(0.05)
     start = time.monotonic()
     sent = 0
     for t, v, d in zip(times, speeds, directions):

@@ -624,3 +624,41 @@ def test_each_stay_uses_its_own_chord_bearing(two_stays, probe, loaded_model):
     # stay_b sees the wind from its other side (beta < 0): outside the aerodynamic data.
     assert not expected["stay_b"].assessed and not margin_b
     assert alerts[-1]["levels"] == {"stay_a": "OK", "stay_b": "NOT_ASSESSED"}
+
+
+# ---------------------------------------------------------------------------
+# cable-gallop wind: the synthetic anemometer
+
+
+def test_wind_command_publishes_the_recipe_on_both_topics(ros_env, probe):
+    """`cable-gallop wind` publishes the recipe's samples (as WindRecipe generates them)."""
+    from std_msgs.msg import Float64
+
+    from cable_gallop_ros.wind_source import WindRecipe, generate
+
+    ns = f"/wind{os.getpid()}"
+    speeds = probe.record(Float64, f"{ns}/speed", 100, convert=lambda m: m.data)
+    directions = probe.record(Float64, f"{ns}/direction", 100, convert=lambda m: m.data)
+    args = ["--mode", "turbulent", "--speed", "12", "--intensity", "0.1", "--seed", "3",
+            "--direction", "45", "--direction-sigma", "1", "--rate", "20", "--duration", "3",
+            "--integral-time", "5"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cable_gallop_ros.cli", "wind", *args,
+         "--speed-topic", f"{ns}/speed", "--direction-topic", f"{ns}/direction"],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        probe.spin_until(lambda: process.poll() is not None, timeout=20.0)
+        probe.spin_for(0.5)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, process.stderr.read()
+    _, expected_speed, expected_direction = generate(WindRecipe(
+        duration=3.0, rate=20.0, speed_start=12.0, speed_end=12.0, turbulence_intensity=0.1,
+        integral_time=5.0, direction_start=45.0, direction_end=45.0, direction_sigma_deg=1.0,
+        seed=3))
+    # The command waits for this subscriber; then every sample arrives, bit for bit.
+    assert len(speeds) == len(expected_speed) and len(directions) == len(expected_direction)
+    for received, expected in ((speeds, expected_speed), (directions, expected_direction)):
+        start = list(expected).index(received[0])
+        assert received == list(expected[start:start + len(received)])
