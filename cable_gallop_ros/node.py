@@ -428,6 +428,7 @@ def _make_node_class():
                 self._input_qos, event_callbacks=inputs)
             self._speed_topic = speed_sub.topic_name
             self._direction_topic = direction_sub.topic_name
+            self._speed_sub, self._direction_sub = speed_sub, direction_sub
             record_path = self.get_parameter("record_path").value
             if record_path:
                 self._recorder = _Recorder(
@@ -520,7 +521,25 @@ def _make_node_class():
                 self._recorder.record_input(self._direction_topic, msg, t_ns)
             self.monitor.on_direction(t_ns, float(msg.data))
 
+        def _drain(self, subscription, handler) -> None:
+            """Handle every message already queued on ``subscription``.
+
+            Under load the executor pays its wait-set cost once per message; taking the
+            backlog in one go keeps the arrival order and saves those iterations.
+            """
+            with subscription.handle:
+                while True:
+                    taken = subscription.handle.take_message(subscription.msg_type, False)
+                    if taken is None:
+                        return
+                    handler(taken[0])
+
         def _on_speed(self, msg) -> None:
+            self._handle_speed(msg)
+            self._drain(self._direction_sub, self._on_direction)
+            self._drain(self._speed_sub, self._handle_speed)
+
+        def _handle_speed(self, msg) -> None:
             t_ns = self._now_ns()
             if self._recorder is not None:
                 self._recorder.record_input(self._speed_topic, msg, t_ns)
