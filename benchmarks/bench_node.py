@@ -77,7 +77,15 @@ def run_flood(seconds: float, rate: float) -> None:
     node = rclpy.create_node("flood")
     speed = node.create_publisher(Float64, "wind/speed", 10)
     direction = node.create_publisher(Float64, "wind/direction", 10)
-    time.sleep(1.5)  # discovery
+    # Wait for the node under test to match both topics: a flood into an undiscovered
+    # subscription would count discovery time as lost messages.
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and not (
+        speed.get_subscription_count() and (direction.get_subscription_count()
+                                            or "--relay-only" in sys.argv)
+    ):
+        time.sleep(0.05)
+    time.sleep(0.2)
     start = time.monotonic()
     sent = 0
     while (elapsed := time.monotonic() - start) < seconds:
@@ -143,7 +151,8 @@ def _delivered_fraction(node, counter: list[int], flood_cmd: list[str], env: dic
 
 
 def _sustained_rate(node, topic: str, me: list[str], seconds: float, env: dict,
-                    rates: list[float]) -> tuple[float, list[tuple[float, float]]]:
+                    rates: list[float], relay: bool = False
+                    ) -> tuple[float, list[tuple[float, float]]]:
     """Highest offered rate [pairs/s] of ``rates`` delivered at >= 95 %."""
     import rclpy
     from std_msgs.msg import Float64
@@ -157,8 +166,8 @@ def _sustained_rate(node, topic: str, me: list[str], seconds: float, env: dict,
     time.sleep(0.5)  # let the publisher match this subscription too
     best, trace = 0.0, []
     for rate in rates:
-        cmd = [*me, "--flood", str(seconds), "--rate", str(rate), "--ros-args", "-r",
-               "__ns:=/bench"]
+        cmd = [*me, "--flood", str(seconds), "--rate", str(rate),
+               *(["--relay-only"] if relay else []), "--ros-args", "-r", "__ns:=/bench"]
         fraction = _delivered_fraction(node, counter, cmd, env)
         trace.append((rate, fraction))
         if fraction < 0.95:
@@ -200,11 +209,11 @@ def main() -> None:
                 "__ns:=/bench", "--params-file"]
 
     # 1. throughput: offered load ladder, highest rate delivered at >= 95 %
-    rates = [round(500.0 * 1.2**k, -1) for k in range(14)]  # 500 .. 4460 pairs/s
+    rates = [round(500.0 * 1.2**k, -1) for k in range(16)]  # 500 .. 7700 pairs/s
     relay = _start([*me, "--relay", "--ros-args", "-r", "__ns:=/bench"], env)
     time.sleep(1.0)
     relay_rate, relay_trace = _sustained_rate(listener, "/bench/relay_out", me, args.seconds,
-                                              env, rates)
+                                              env, rates, relay=True)
     _stop(relay)
     monitor = _start([*node_cmd, str(_params_file(folder, model, 1, 10000.0))], env)
     time.sleep(1.5)
