@@ -40,3 +40,17 @@ def seed_modes(seed_config, seed_static):
 def seed_model(seed_config):
     """The precomputed model of the seed stay (built once per session)."""
     return model_file.build_model(seed_config)
+
+
+@pytest.fixture(scope="session")
+def model_path(seed_model, tmp_path_factory):
+    """The seed stay's model file, written once from the in-memory model."""
+    path = tmp_path_factory.mktemp("seed_model") / "seed_2c.model.json"
+    model_file.save_model(seed_model, path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def loaded_model(model_path):
+    """The seed stay's model as loaded back from its file."""
+    return model_file.load_model(model_path)

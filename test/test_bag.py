@@ -22,7 +22,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
-from cable_gallop_ros import cli, model_file
+from cable_gallop_ros import cli
 from cable_gallop_ros.bag import (
     MESSAGE_DEFINITIONS,
     QOS_PROFILES,
@@ -121,14 +121,6 @@ def assert_one_error_line(result: subprocess.CompletedProcess, *words: str) -> N
     assert "Traceback" not in result.stderr
     for word in words:
         assert word in lines[0], lines[0]
-
-
-@pytest.fixture(scope="session")
-def model_path(tmp_path_factory, seed_model) -> Path:
-    """The seed stay's model file (from the session's in-memory model)."""
-    path = tmp_path_factory.mktemp("bag_model") / "seed_2c.model.json"
-    model_file.save_model(seed_model, path)
-    return path
 
 
 @pytest.fixture(scope="session")

@@ -17,7 +17,6 @@ from pathlib import Path
 import pytest
 import ros_helpers as rh
 
-from cable_gallop_ros import model_file
 from cable_gallop_ros.margin import MarginEvaluator
 from cable_gallop_ros.monitor import REJECT_REASONS
 
@@ -49,18 +48,6 @@ def ros_env():
         yield env
     finally:
         rclpy.try_shutdown()
-
-
-@pytest.fixture(scope="module")
-def model_path(seed_model, tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("node_model") / "seed_2c.model.json"
-    model_file.save_model(seed_model, path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def loaded_model(model_path):
-    return model_file.load_model(model_path)
 
 
 @pytest.fixture(scope="module")

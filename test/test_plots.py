@@ -214,18 +214,6 @@ def settings():
 
 
 @pytest.fixture(scope="module")
-def model_path(seed_model, tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("plots_model") / "seed_2c.model.json"
-    model_file.save_model(seed_model, path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def loaded_model(model_path):
-    return model_file.load_model(model_path)
-
-
-@pytest.fixture(scope="module")
 def storm_replay(seed_model, settings, tmp_path_factory):
     """(summary, CSV rows) of the storm bag replayed on the seed model."""
     csv_path = tmp_path_factory.mktemp("plots_storm") / "storm.csv"
