@@ -1,0 +1,111 @@
+"""`cable-gallop play` options: start offset, rate, loop, /clock, unknown types, remap."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+
+from cable_gallop_ros.bag import BagWriter, encode_float64
+from cable_gallop_ros.ros_tools import play_bag
+
+T0 = 1_767_225_600 * 1_000_000_000
+
+
+@pytest.fixture(scope="module")
+def ros():
+    os.environ["ROS_DOMAIN_ID"] = str((os.getpid() + 61) % 100 + 100)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    import rclpy
+
+    rclpy.init()
+    try:
+        yield rclpy
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.fixture()
+def bag(tmp_path):
+    """2 s of /play/value at 10 Hz (values 0..19) and a topic of an uninstalled type."""
+    path = tmp_path / "play.mcap"
+    with BagWriter(path) as writer:
+        values = writer.channel("/play/value", "std_msgs/msg/Float64")
+        other = writer.channel("/play/thing", "no_such_pkg/msg/Thing",
+                               definition="float64 x\n")
+        for k in range(20):
+            writer.write(values, T0 + k * 100_000_000, encode_float64(float(k)))
+            writer.write(other, T0 + k * 100_000_000, encode_float64(0.0))
+    return path
+
+
+def _play_and_listen(ros, bag, topic, **options):
+    """Play in a thread; collect (arrival time, value) on ``topic`` and /clock stamps."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    node = ros.create_node(f"play_listener_{os.getpid()}_{time.monotonic_ns()}")
+    received, clocks = [], []
+    node.create_subscription(Float64, topic, lambda m: received.append(
+        (time.monotonic(), m.data)), 100)
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(
+        m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
+    stop = threading.Event()
+    result = {}
+    if options.pop("stop_after", None) is not None:
+        limit = 25
+        options["should_stop"] = lambda: len(received) >= limit or stop.is_set()
+    time.sleep(0.5)  # the listener is discoverable before the player starts
+    thread = threading.Thread(target=lambda: result.update(play_bag(bag, **options)))
+    thread.start()
+    deadline = time.monotonic() + 20.0
+    while thread.is_alive() and time.monotonic() < deadline:
+        ros.spin_once(node, timeout_sec=0.02)
+    stop.set()
+    thread.join(timeout=5.0)
+    settle = time.monotonic() + 0.3
+    while time.monotonic() < settle:
+        ros.spin_once(node, timeout_sec=0.02)
+    node.destroy_node()
+    return received, clocks, result
+
+
+def test_start_offset_skips_the_bag_start_and_rate_speeds_it_up(ros, bag):
+    received, _, result = _play_and_listen(ros, bag, "/play/value", rate=4.0,
+                                           start_offset=1.0)
+    values = [v for _, v in received]
+    assert values and values[-1] == 19.0
+    assert min(values) >= 10.0  # the first second was skipped
+    assert values == sorted(values)
+    # 0.9 s of bag time at 4x: about 0.23 s between the first and last sample.
+    span = received[-1][0] - received[0][0]
+    assert 0.1 < span < 0.6
+    assert "/play/thing" in result["skipped_types"]
+    assert "no_such_pkg/msg/Thing" in result["skipped_types"]["/play/thing"]
+
+
+def test_clock_follows_the_bag_log_times(ros, bag):
+    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=10.0,
+                                         publish_clock=True)
+    assert result["published"] == 20
+    expected = {T0 + k * 100_000_000 for k in range(20)}
+    assert clocks and set(clocks) <= expected
+    assert clocks == sorted(clocks)
+
+
+def test_loop_starts_again_until_stopped(ros, bag):
+    received, _, result = _play_and_listen(ros, bag, "/play/value", rate=10.0, loop=True,
+                                           stop_after=True)
+    values = [v for _, v in received]
+    assert result["loops"] >= 1
+    # the values restart from the beginning after 19
+    restart = values.index(19.0) + 1
+    assert values[restart] == 0.0
+
+
+def test_remap_publishes_under_the_new_name(ros, bag):
+    received, _, _ = _play_and_listen(ros, bag, "/elsewhere/value", rate=10.0,
+                                      remap={"/play/value": "/elsewhere/value"})
+    assert [v for _, v in received][-1] == 19.0
