@@ -286,6 +286,31 @@ def _string_at(buf: bytes, offset: int) -> tuple[str, int]:
     return buf[start:start + length].decode("utf-8"), start + length
 
 
+def _string_map_at(buf: bytes, offset: int) -> dict[str, str]:
+    (size,) = _U32.unpack_from(buf, offset)
+    position, end = offset + 4, offset + 4 + size
+    out = {}
+    while position < end:
+        key, position = _string_at(buf, position)
+        out[key], position = _string_at(buf, position)
+    return out
+
+
+def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
+    """Reliability and durability (rmw enum values) of a channel's offered_qos_profiles.
+
+    1 = reliable / transient local, 2 = best effort / volatile; {} when not recorded.
+    """
+    import yaml
+
+    try:
+        profiles = yaml.safe_load(metadata.get("offered_qos_profiles", "")) or []
+        first = profiles[0]
+        return {"reliability": int(first["reliability"]), "durability": int(first["durability"])}
+    except (yaml.YAMLError, LookupError, TypeError, ValueError):
+        return {}
+
+
 def _chunk_records(buf: bytes):
     """(opcode, parsed) for the schema, channel and message records of a chunk payload.
 
@@ -304,8 +329,9 @@ def _chunk_records(buf: bytes):
             yield opcode, (channel_id, log_time, publish_time, buf[body + 22:offset])
         elif opcode == _OP_CHANNEL:
             channel_id, schema_id = struct.unpack_from("<HH", buf, body)
-            topic, _ = _string_at(buf, body + 4)
-            yield opcode, (channel_id, schema_id, topic)
+            topic, after = _string_at(buf, body + 4)
+            _, after = _string_at(buf, after)  # message encoding
+            yield opcode, (channel_id, schema_id, topic, _string_map_at(buf, after))
         elif opcode == _OP_SCHEMA:
             (schema_id,) = _U16.unpack_from(buf, body)
             name, _ = _string_at(buf, body + 2)
@@ -323,6 +349,7 @@ class ReadReport:
         summary: the file has its summary section (closed properly).
         non_monotonic: messages whose log time is earlier than the one before.
         orphaned: messages on channels never defined in the readable part (dropped).
+        qos: topic -> recorded offered reliability/durability (see :func:`offered_qos`).
         topics: topic -> type name of every channel seen.
         metadata: name -> values of the metadata records.
     """
@@ -338,6 +365,7 @@ class ReadReport:
     problem: str = ""
     bytes_read: int = 0
     orphaned: int = 0
+    qos: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def losses(self) -> list[str]:
         """Sentences describing every loss or irregularity (empty if none)."""
@@ -380,8 +408,8 @@ def _open_bag(path: Path):
     return stream
 
 
-def _summary_definitions(stream) -> tuple[dict[int, str], dict[int, tuple[str, str]]]:
-    """Schema names and channels from the summary section, if the file has one."""
+def _summary_definitions(stream):
+    """Schema names, channels and offered QoS from the summary section, if there is one."""
     try:
         summary = make_reader(stream).get_summary()
     except Exception:  # noqa: BLE001 - no or damaged summary: read without it
@@ -389,10 +417,11 @@ def _summary_definitions(stream) -> tuple[dict[int, str], dict[int, tuple[str, s
     finally:
         stream.seek(0)
     if summary is None:
-        return {}, {}
+        return {}, {}, {}
     schemas = {k: v.name for k, v in summary.schemas.items()}
     channels = {k: (c.topic, schemas.get(c.schema_id, "")) for k, c in summary.channels.items()}
-    return schemas, channels
+    qos = {c.topic: offered_qos(c.metadata) for c in summary.channels.values()}
+    return schemas, channels, qos
 
 
 def read_bag(path: str | Path, report: ReadReport | None = None,
@@ -410,9 +439,10 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
     stream = _open_bag(path)
     # Schemas and channels are written once, in the first chunk that uses them; the
     # summary repeats them, so a damaged first chunk does not orphan later messages.
-    schemas, channels = _summary_definitions(stream)
+    schemas, channels, qos = _summary_definitions(stream)
     for topic, type_name in channels.values():
         report.topics[topic] = type_name
+    report.qos.update(qos)
     last_time = -1
     try:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
@@ -451,9 +481,10 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                         report.messages += 1
                         yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
                     elif opcode == _OP_CHANNEL:
-                        channel_id, schema_id, topic = fields
+                        channel_id, schema_id, topic, metadata = fields
                         channels[channel_id] = (topic, schemas.get(schema_id, ""))
                         report.topics[topic] = channels[channel_id][1]
+                        report.qos.setdefault(topic, offered_qos(metadata))
                     else:
                         schemas[fields[0]] = fields[1]
                 continue
@@ -464,6 +495,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
                     type_name = schemas.get(item.schema_id, "")
                     channels[item.id] = (item.topic, type_name)
                     report.topics[item.topic] = type_name
+                    report.qos.setdefault(item.topic, offered_qos(item.metadata))
                 elif isinstance(item, Message):
                     channel = channels.get(item.channel_id)
                     if channel is None:

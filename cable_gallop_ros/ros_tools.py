@@ -271,10 +271,14 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
                         if echo:
                             echo(f"# skipping {msg.topic}: {exc}")
                         continue
-                    latched = msg.topic.endswith("/alerts")
+                    # Offer what the recording says was offered; reliable when unknown
+                    # (it matches best-effort and reliable subscribers alike).
+                    recorded = report.qos.get(msg.topic, {})
+                    latched = recorded.get("durability") == 1
                     qos = QoSProfile(
                         depth=1 if latched else 50,
-                        reliability=ReliabilityPolicy.RELIABLE,
+                        reliability=ReliabilityPolicy.BEST_EFFORT
+                        if recorded.get("reliability") == 2 else ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                         else DurabilityPolicy.VOLATILE,
                     )

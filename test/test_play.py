@@ -109,3 +109,36 @@ def test_remap_publishes_under_the_new_name(ros, bag):
     received, _, _ = _play_and_listen(ros, bag, "/elsewhere/value", rate=10.0,
                                       remap={"/play/value": "/elsewhere/value"})
     assert [v for _, v in received][-1] == 19.0
+
+
+def test_player_offers_the_recorded_qos(ros, tmp_path):
+    """A latched (transient local) recording is replayed latched: a subscriber that joins
+    after the message was published still gets it, as with the node's alerts."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from cable_gallop_ros.bag import ReadReport, encode_string, read_bag
+
+    path = tmp_path / "latched.mcap"
+    with BagWriter(path) as writer:
+        channel = writer.channel("/play/state", "std_msgs/msg/String", "latched")
+        writer.write(channel, T0, encode_string("first state"))
+        writer.write(channel, T0 + 3_000_000_000, encode_string("second state"))
+    report = ReadReport()
+    list(read_bag(path, report))
+    assert report.qos["/play/state"] == {"reliability": 1, "durability": 1}
+    thread = threading.Thread(target=lambda: play_bag(path))
+    thread.start()
+    time.sleep(1.5)  # the first message is out; the player waits for the second
+    node = ros.create_node(f"late_listener_{os.getpid()}")
+    received = []
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(String, "/play/state", lambda m: received.append(m.data),
+                             latched)
+    deadline = time.monotonic() + 1.2
+    while time.monotonic() < deadline and not received:
+        ros.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    thread.join(timeout=5.0)
+    assert received[:1] == ["first state"]
