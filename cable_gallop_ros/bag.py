@@ -424,6 +424,16 @@ def _summary_definitions(stream):
     return schemas, channels, qos
 
 
+def summary_topics(path: str | Path) -> dict[str, str]:
+    """Topic -> type from the summary section ({} without one); cheap: no data read."""
+    stream = _open_bag(Path(path))
+    try:
+        _, channels, _ = _summary_definitions(stream)
+    finally:
+        stream.close()
+    return dict(channels.values())
+
+
 def read_bag(path: str | Path, report: ReadReport | None = None,
              topics: set[str] | None = None) -> Iterator[BagMessage]:
     """Messages of ``path`` in file order, skipping what is damaged.

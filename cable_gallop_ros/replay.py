@@ -132,6 +132,12 @@ def find_wind_topics(topics: dict[str, str], speed_topic: str | None,
 
 
 def _topics_of(path: Path) -> dict[str, str]:
+    """Topic -> type of a bag: from its summary, or by reading it (no summary)."""
+    from .bag import summary_topics
+
+    topics = summary_topics(path)
+    if topics:
+        return topics
     report = ReadReport()
     for _ in read_bag(path, report, topics=set()):
         pass
