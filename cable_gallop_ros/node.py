@@ -525,7 +525,9 @@ def _make_node_class():
             """Handle every message already queued on ``subscription``.
 
             Under load the executor pays its wait-set cost once per message; taking the
-            backlog in one go keeps the arrival order and saves those iterations.
+            backlog in one go saves those iterations. Each topic keeps its order; across the
+            two, queued directions are handled before queued speeds (the recording keeps the
+            order the monitor saw, so replays stay exact).
             """
             with subscription.handle:
                 while True:
