@@ -289,18 +289,19 @@ def encode_imu(stamp_ns: int, frame_id: str, acceleration, acceleration_variance
     return out.data()
 
 
-def decode_imu(data: bytes) -> ImuReading:
-    """The accelerometer fields of a CDR sensor_msgs/msg/Imu (either byte order).
+def _imu_layout(data: bytes) -> tuple[str, int, int, int]:
+    """(byte order, stamp [ns], end of frame_id, offset of the 37 doubles) of a CDR
+    sensor_msgs/msg/Imu, every length checked.
 
     Raises:
         BagError: on a short, truncated or malformed payload.
     """
-    data = bytes(data)
     if len(data) < 16:
         raise BagError(f"Imu payload of {len(data)} bytes is too short")
-    if data[:4] not in (_CDR_LE, _CDR_BE):
-        raise BagError(f"Imu payload has an unknown CDR header {data[:4].hex()}")
-    order = "<" if data[:4] == _CDR_LE else ">"
+    header = data[:4]
+    if header != _CDR_LE and header != _CDR_BE:
+        raise BagError(f"Imu payload has an unknown CDR header {bytes(header).hex()}")
+    order = "<" if header == _CDR_LE else ">"
     sec, nanosec, length = struct.unpack_from(order + "iII", data, 4)
     end = 16 + length
     if length < 1 or end > len(data) or data[end - 1] != 0:
@@ -308,10 +309,36 @@ def decode_imu(data: bytes) -> ImuReading:
     start = 4 + (-(-(end - 4) // 8)) * 8  # the doubles are 8-aligned after the header
     if start + 8 * _IMU_DOUBLES > len(data):
         raise BagError(f"Imu payload of {len(data)} bytes is truncated")
+    return order, sec * 1_000_000_000 + nanosec, end, start
+
+
+def decode_imu(data: bytes) -> ImuReading:
+    """The accelerometer fields of a CDR sensor_msgs/msg/Imu (either byte order).
+
+    Raises:
+        BagError: on a short, truncated or malformed payload.
+    """
+    data = bytes(data)
+    order, stamp_ns, end, start = _imu_layout(data)
     values = struct.unpack_from(f"{order}{_IMU_DOUBLES}d", data, start)
-    return ImuReading(sec * 1_000_000_000 + nanosec,
-                      data[16:end - 1].decode("utf-8", errors="replace"),
+    return ImuReading(stamp_ns, data[16:end - 1].decode("utf-8", errors="replace"),
                       tuple(values[25:28]), tuple(values[28:37]))
+
+
+_ACCELERATION_OFFSET = 8 * 25  # linear_acceleration after orientation and angular velocity
+
+
+def decode_imu_sample(data: bytes) -> tuple[int, float, float, float]:
+    """(header stamp [ns], linear_acceleration x, y, z [m/s^2]) of a CDR
+    sensor_msgs/msg/Imu: what a node needs per sample, with :func:`decode_imu`'s checks
+    and without its copies (about a third of its time).
+
+    Raises:
+        BagError: on a short, truncated or malformed payload.
+    """
+    order, stamp_ns, _, start = _imu_layout(data)
+    x, y, z = struct.unpack_from(order + "3d", data, start + _ACCELERATION_OFFSET)
+    return stamp_ns, x, y, z
 
 
 def decode_scalar(data: bytes, type_name: str) -> float:

@@ -24,6 +24,9 @@ from .errors import UserError
 
 NODE_NAME = "gallop_monitor"
 STAY_PREFIX = "stays."
+#: The per-stay accelerometer parameters are ``stays.<stay>.accelerometer.<key>``.
+ACCELEROMETER = "accelerometer."
+AXES = ("a1", "a2", "a3")
 
 
 class ParameterError(UserError, ValueError):
@@ -150,6 +153,9 @@ SCHEMA: tuple[Parameter, ...] = (
        read_only=True, section="node"),
     _p("hardware_id", str, "anemometer", "hardware_id of the anemometer status",
        read_only=True, section="node"),
+    _p("health_queue_depth", int, 16, "accelerometer windows waiting for the analysis "
+       "thread; a window cut while it is full is dropped and counted (stays.<name>."
+       "accelerometer.*)", low=1, high=10000, read_only=True, section="node"),
     _p("record_path", str, "", "MCAP file to record inputs and outputs to; '' = off",
        read_only=True, section="node"),
     _p("record_flush_interval", float, 1.0, "longest time recorded data wait in memory "
@@ -198,6 +204,42 @@ STAY_SCHEMA: tuple[Parameter, ...] = (
        section="stay"),
     _p("lower_end", str, "first", "which end of that chord is the lower anchorage",
        choices=("first", "second"), read_only=True, section="stay"),
+    # The stay's accelerometer (cable health from vibration; README "Cable health from
+    # vibration"). The defaults are those of vibration.accumulator.AccumulatorSettings
+    # and vibration.response.AcceptanceLimits (test_packaging checks they agree).
+    _p(f"{ACCELEROMETER}topic", str, "", "sensor_msgs/msg/Imu topic of the stay's "
+       "accelerometer (header stamp = sample time); '' = no accelerometer",
+       read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}position", float, 0.2, "sensor abscissa s/l from the lower "
+       "anchorage", "", 0.001, 0.999, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}axis_map", str, "+a1,+a2,+a3", "the stay direction of the sensor's "
+       "x,y,z axes: a1 along the cable (upwards), a2 in plane, a3 out of plane, each signed "
+       "and used once", read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}rate", float, 100.0, "nominal sample rate", "Hz", 1.0, 10000.0,
+       read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}output_rate", float, 2.0, "rate of the analysed samples (boxcar "
+       "bins; at most rate)", "Hz", 0.01, 1000.0, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}window", float, 10800.0, "analysis window (3 h: see the README on "
+       "window lengths; at least 16 analysed samples)", "s", 8.0, 604800.0, read_only=True,
+       section="stay"),
+    _p(f"{ACCELEROMETER}step", float, 600.0, "time between analysis windows", "s", 1.0,
+       604800.0, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}max_abs", float, 50.0, "larger |acceleration| on an axis is "
+       "rejected (above_limit)", "m/s^2", 0.1, 1000.0, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}max_gap", float, 5.0, "a longer silence restarts the window (gap)",
+       "s", 0.01, 3600.0, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}max_missing", float, 0.01, "largest fraction of empty analysis bins "
+       "in a window (more: withheld)", "", 0.0, 0.5, read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}rate_tolerance", float, 0.05, "largest relative deviation of the "
+       "measured rate from rate (more: window withheld)", "", 0.001, 0.5, read_only=True,
+       section="stay"),
+    _p(f"{ACCELEROMETER}amplitude_limit_ratio", float, 0.5, "ERROR at this zero-to-peak "
+       "modal amplitude / diameter b, WARN at 80 % of it (0.5 b: a serviceability default "
+       "usually quoted from PTI DC45.1 and FHWA-HRT-05-083, unchecked)", "", 0.01, 10.0,
+       read_only=True, section="stay"),
+    _p(f"{ACCELEROMETER}tension_tolerance", float, 0.05, "WARN when the measured tension "
+       "differs from the design by more than this fraction (beyond 2 sigma)", "", 0.001,
+       0.5, read_only=True, section="stay"),
 )
 
 BY_NAME: dict[str, Parameter] = {p.name: p for p in SCHEMA}
@@ -225,10 +267,50 @@ def parameter(name: str) -> Parameter:
     if name in BY_NAME:
         return BY_NAME[name]
     if name.startswith(STAY_PREFIX):
-        stay, _, key = name[len(STAY_PREFIX):].rpartition(".")
+        stay, key = split_stay_name(name)
         if stay and key in STAY_BY_NAME:
             return STAY_BY_NAME[key]
     raise ParameterError(f"unknown parameter {name}")
+
+
+def split_stay_name(name: str) -> tuple[str, str]:
+    """(stay, key) of ``stays.<stay>.<key>``; a key may hold dots (``accelerometer.rate``),
+    a stay name never does (a ROS name token)."""
+    stay, _, key = name[len(STAY_PREFIX):].partition(".")
+    return stay, key
+
+
+def axis_map_problem(text: str, label: str) -> str | None:
+    """Why ``text`` is not an axis map like "+a1,-a3,+a2", or None if it is."""
+    entries = [item.strip() for item in text.split(",")]
+    axes = [item.lstrip("+-") for item in entries]
+    if (len(entries) != 3 or sorted(axes) != list(AXES)
+            or any(len(item) - len(axis) > 1 for item, axis in zip(entries, axes))):
+        return (f"{label} = {shown(text)} must name the stay direction of the sensor's x, y "
+                "and z axes, each of a1, a2, a3 once with an optional sign, e.g. +a1,+a2,+a3")
+    return None
+
+
+def stay_problems(stay: str, values: dict) -> list[str]:
+    """The problems of one stay's parameters that tie values together (each value is
+    checked by its schema entry already): the axis map, and the accelerometer's rates,
+    window and step."""
+    found = []
+    a = {key[len(ACCELEROMETER):]: value for key, value in values.items()
+         if key.startswith(ACCELEROMETER)}
+    label = f"{STAY_PREFIX}{stay}.{ACCELEROMETER}"
+    if not a.get("topic"):
+        return found
+    text = axis_map_problem(str(a.get("axis_map", "")), f"{label}axis_map")
+    if text:
+        found.append(text)
+    if a["output_rate"] > a["rate"]:
+        found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
+                     f"{label}rate = {a['rate']!r}")
+    if a["window"] * a["output_rate"] < 16:
+        found.append(f"{label}window = {a['window']!r} s holds fewer than 16 samples at "
+                     f"output_rate {a['output_rate']!r} Hz")
+    return found
 
 
 def problems(values: dict) -> list[str]:
@@ -365,7 +447,7 @@ def load_parameters_file(path: str | Path) -> NodeParameters:
         if problem:
             raise ParameterError(f"{path}: {problem}")
         if spec.section == "stay":
-            stay, _, key = name[len(STAY_PREFIX):].rpartition(".")
+            stay, key = split_stay_name(name)
             stays.setdefault(stay, stay_defaults())[key] = spec.coerce(value)
         else:
             values[name] = spec.coerce(value)
@@ -374,6 +456,10 @@ def load_parameters_file(path: str | Path) -> NodeParameters:
     except ParameterError as exc:
         raise ParameterError(f"{path}: {exc}") from None
     result = NodeParameters(values, stays, str(path))
+    for name, stay_values in stays.items():
+        found = stay_problems(name, stay_values)
+        if found:
+            raise ParameterError(f"{path}: {'; '.join(found)}")
     for name in result.stay_names:
         if name not in stays:
             raise ParameterError(f"{path}: stay {name} has no parameters (set "

@@ -1,7 +1,8 @@
 """The one recorder of the monitor's inputs and outputs, shared by the node and the replay.
 
-Both write the same MCAP: the wind inputs as received (CDR, stamped with the time
-the monitor used), every per-stay output topic as published, the alerts and the
+Both write the same MCAP: the wind and accelerometer inputs as received (CDR, stamped
+with the time the monitor used), every per-stay output topic as published (the health
+values of an accelerometer window at the log time of the sample that cut it), the alerts and the
 /diagnostics arrays, plus metadata records saying what produced them. Everything is
 encoded here (ROS-free CDR from :mod:`bag`), so a node recording and an offline
 replay of it hold byte-identical messages where they hold the same events.
@@ -170,6 +171,15 @@ class OutputRecorder:
         self._guarded(self._write, output_topic(self.namespace, FLEET_TOPIC),
                       "std_msgs/msg/Float64MultiArray", "reliable", t_ns,
                       fleet_message(update, self._names))
+
+    def record_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
+        """The health values of one analysed window of ``stay`` (topic suffix, value), at the
+        log time ``t_ns`` of the accelerometer sample that cut the window."""
+        if self._clock_invalid(t_ns):
+            return
+        for suffix, value in values:
+            self._guarded(self._write, output_topic(self.namespace, f"{stay}/{suffix}"),
+                          "std_msgs/msg/Float64", "reliable", t_ns, encode_float64(value))
 
     def record_alert(self, text: str, t_ns: int) -> None:
         """An alerts message (latched topic)."""

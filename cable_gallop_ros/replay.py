@@ -18,7 +18,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import parameters
-from .bag import BagError, ReadReport, bag_size, decode_scalar, read_bag, summary_topics
+from .bag import (
+    IMU_TYPE,
+    BagError,
+    ReadReport,
+    bag_size,
+    decode_imu_sample,
+    decode_scalar,
+    read_bag,
+    summary_topics,
+)
 from .model_file import load_model
 from .monitor import (
     NS_PER_S,
@@ -31,10 +40,11 @@ from .monitor import (
 )
 from .package_data import package_file
 from .parameters import NODE_NAME, NodeParameters, ParameterError, load_parameters_file
-from .recording import DIAGNOSTICS_TOPIC, PARAMETERS_METADATA, OutputRecorder
+from .recording import DIAGNOSTICS_TOPIC, PARAMETERS_METADATA, OutputRecorder, output_topic
 from .session import MonitorSession
 from .status import change_record
 from .stays import load_stays
+from .vibration.fleet import FleetHealth, StayHealth
 
 WIND_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
 CSV_FIELDS = (
@@ -73,6 +83,7 @@ class ReplaySummary:
     losses: list[str] = field(default_factory=list)
     ignored_topics: dict[str, str] = field(default_factory=dict)
     undecodable: int = 0
+    health: dict[str, dict] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """JSON-ready form (documented in the README)."""
@@ -106,7 +117,7 @@ class ReplaySummary:
             "undecodable": self.undecodable,
             "losses": self.losses,
             "ignored_topics": self.ignored_topics,
-        }
+        } | ({"health": self.health} if self.health else {})
 
 
 def find_wind_topics(topics: dict[str, str], speed_topic: str | None,
@@ -240,6 +251,7 @@ class _ReplayOutputs:
         self.wants_diagnostics = self.recorder is not None
         self.announced: Counter[int] = Counter()  # diagnostics times published on changes
         self.level_since: dict[str, tuple[Level, int]] = {}
+        self.health_windows: dict[str, list[dict[str, float]]] = {}
 
     def account(self, update: Update) -> None:
         """Summary and CSV rows of every update, published or not."""
@@ -288,6 +300,11 @@ class _ReplayOutputs:
         if self.recorder:
             self.recorder.record_diagnostics(array, t_ns)
 
+    def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
+        self.health_windows.setdefault(stay, []).append(dict(values))
+        if self.recorder:
+            self.recorder.record_health(stay, values, t_ns)
+
     def close(self) -> None:
         if self._csv_file:
             self._csv_file.close()
@@ -305,6 +322,7 @@ def replay_bag(
     mcap_path: str | None = None,
     progress=None,
     naming: DiagnosticsNaming | None = None,
+    params: NodeParameters | None = None,
 ) -> ReplaySummary:
     """Run the monitor over a bag's wind, as the node would, and summarise.
 
@@ -323,6 +341,9 @@ def replay_bag(
             /diagnostics).
         progress: optional callable(bytes_read, bytes_total).
         naming: status names and timer period (default: the node's defaults).
+        params: the node's parameters: the stays' accelerometers
+            (``stays.<stay>.accelerometer.*``) are replayed as the node runs them, their
+            windows analysed at the sample that cuts them (default: none).
 
     Raises:
         BagError: unreadable bag, no wind topics, wrong types.
@@ -332,20 +353,23 @@ def replay_bag(
     topics = _topics_of(bag)
     speed_topic, direction_topic = find_wind_topics(topics, speed_topic, direction_topic)
     summary = ReplaySummary(str(bag), speed_topic, direction_topic)
+    namespace = speed_topic.rsplit("/wind/speed", 1)[0] or ""
+    health = FleetHealth(stays, params) if params is not None else None
+    accelerometers = _accelerometer_topics(health, topics, namespace, summary)
     summary.ignored_topics = {t: k for t, k in topics.items()
-                              if t not in (speed_topic, direction_topic)}
+                              if t not in (speed_topic, direction_topic)
+                              and t not in accelerometers}
     summary.stays = {s.name: StaySummary() for s in stays}
     monitor = WindMonitor(stays, settings)
     speed_type, direction_type = topics[speed_topic], topics[direction_topic]
-    namespace = speed_topic.rsplit("/wind/speed", 1)[0] or ""
     outputs = _ReplayOutputs(summary, csv_path, mcap_path, namespace)
     node_label = naming.node_label(namespace)
     session = MonitorSession(monitor, outputs, node_label, naming.hardware_id,
-                             naming.output_rate)
+                             naming.output_rate, health)
     report = ReadReport()
     total = bag_size(bag)
     period_ns = int(round(naming.period * NS_PER_S))
-    wanted = {speed_topic, direction_topic}
+    wanted = {speed_topic, direction_topic, *accelerometers}
     if topics.get(DIAGNOSTICS_TOPIC) == "diagnostic_msgs/msg/DiagnosticArray":
         wanted.add(DIAGNOSTICS_TOPIC)
     first_t = last_t = next_tick = None
@@ -372,6 +396,16 @@ def replay_bag(
                 session.tick(next_tick)
                 next_tick += period_ns
             last_t = t
+            entry = accelerometers.get(msg.topic)
+            if entry is not None:
+                try:
+                    sample = decode_imu_sample(msg.data)
+                except BagError:
+                    entry.malformed += 1
+                    continue
+                if session.on_accel(entry, t, *sample) is not None:
+                    outputs.announced[t] += 1  # its /diagnostics array, in the recording
+                continue
             messages += 1
             try:
                 if msg.topic == speed_topic:
@@ -411,13 +445,53 @@ def replay_bag(
                 s.seconds_in_level.get(level.name, 0.0) + (last_t - since) / 1e9)
         s.final_level = monitor.levels[name].name
     summary.rejected = {k: v for k, v in monitor.stats.rejected.items() if v}
-    summary.losses = report.losses()
+    summary.losses = report.losses() + summary.losses
+    if health:
+        summary.health = _health_summary(health, outputs.health_windows)
     if summary.undecodable:
         summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
     if summary.wind_messages == 0:
         raise BagError(f"{bag}: no readable messages on {speed_topic} and {direction_topic}"
                        + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
     return summary
+
+
+def _accelerometer_topics(health: FleetHealth | None, topics: dict[str, str],
+                          namespace: str, summary: ReplaySummary) -> dict[str, StayHealth]:
+    """Full topic -> stay of every configured accelerometer the bag holds as Imu; the
+    others are named as losses (relative topics resolve under the namespace of the wind
+    topics, as the node's do under its own)."""
+    found: dict[str, StayHealth] = {}
+    for entry in health.stays if health else ():
+        topic = entry.topic if entry.topic.startswith("/") else output_topic(namespace,
+                                                                           entry.topic)
+        if topics.get(topic) == IMU_TYPE:
+            found[topic] = entry
+        else:
+            summary.losses.append(
+                f"stay {entry.name}: the bag has no {IMU_TYPE} topic {topic}"
+                + (f" (it is {topics[topic]})" if topic in topics else ""))
+    return found
+
+
+def _health_summary(health: FleetHealth, windows: dict[str, list[dict[str, float]]]
+                    ) -> dict[str, dict]:
+    """Per stay with an accelerometer: its windows, levels and input counters."""
+    out = {}
+    for entry in health.stays:
+        stats = entry.monitor.stats
+        mine = windows.get(entry.name, [])
+        out[entry.name] = {
+            "topic": entry.topic, "windows": len(mine), "final_level": entry.level.name,
+            "worst_level": entry.worst.name,
+            "peak_amplitude_ratio": max((w["amplitude_ratio"] for w in mine
+                                         if "amplitude_ratio" in w), default=None),
+            "last": mine[-1] if mine else {},
+            "input": {"accepted": stats.accepted, "rejected": dict(stats.rejected),
+                      "malformed": entry.malformed, "gaps": stats.gaps,
+                      "missing_bins": stats.missing_bins,
+                      "windows_withheld": dict(stats.windows_rejected)}}
+    return out
 
 
 def summary_text(summary: ReplaySummary) -> str:
@@ -471,5 +545,6 @@ def replay_columns(bag: str | Path, setup: ReplaySetup, speed_topic: str | None 
     with tempfile.TemporaryDirectory() as folder:
         csv_path = Path(folder) / "replay.csv"
         summary = replay_bag(bag, setup.stays, setup.settings, speed_topic, direction_topic,
-                             csv_path=str(csv_path), progress=progress, naming=setup.naming)
+                             csv_path=str(csv_path), progress=progress, naming=setup.naming,
+                             params=setup.parameters)
         return summary, read_replay_csv(csv_path)

@@ -16,14 +16,27 @@ alerts and /diagnostics are produced, and their content, are decided once:
 The output times follow the samples' own times (the node's clock when they arrived,
 the log times in a bag), not a timer, so a replay of the node's recording publishes
 at the same moments.
+
+With accelerometers (:class:`.vibration.fleet.FleetHealth`) every accepted wind pair
+also goes into the one wind history of the stays' health monitors; an accelerometer
+sample that completes a window *cuts* it (:meth:`MonitorSession.cut`: samples and mean
+wind fixed there); the window's analysis may run anywhere (the node: a worker thread;
+the replay: at once, :meth:`MonitorSession.on_accel`), and :meth:`MonitorSession.finish`
+publishes its health values stamped with the log time of the cutting sample, and the
+alert and /diagnostics when the stay's vibration level changes.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+import math
+from typing import TYPE_CHECKING, Protocol
 
 from .monitor import NS_PER_S, LevelChange, Update, WindMonitor
 from .status import Status, alert_json, statuses
+from .vibration.fleet import FleetHealth, StayHealth, health_values
+
+if TYPE_CHECKING:  # the analysis (scipy) is imported only where a stay has an accelerometer
+    from .vibration.health import HealthResult, WindowJob
 
 
 class Outputs(Protocol):
@@ -37,6 +50,10 @@ class Outputs(Protocol):
 
     def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
         """One /diagnostics array stamped ``t_ns``."""
+
+    def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
+        """The health values (topic suffix under ``<stay>/``, value) of one analysed
+        window, stamped with the log time ``t_ns`` of the sample that cut it."""
 
 
 class OutputSchedule:
@@ -72,19 +89,22 @@ class MonitorSession:
         hardware_id: hardware_id of the anemometer status.
         output_rate: rate [Hz] of the stay values (parameter ``output_rate``; 0: every
             accepted pair).
+        health: the stays' accelerometers (None or empty: none).
     """
 
     def __init__(self, monitor: WindMonitor, outputs: Outputs, node_label: str,
-                 hardware_id: str, output_rate: float) -> None:
+                 hardware_id: str, output_rate: float,
+                 health: FleetHealth | None = None) -> None:
         self.monitor = monitor
         self.outputs = outputs
         self.node_label = node_label
         self.hardware_id = hardware_id
         self.schedule = OutputSchedule(output_rate)
+        self.health = health
 
     def start(self, t_ns: int) -> None:
         """Publish the initial state (an alert with no changes, for late subscribers)."""
-        self.outputs.publish_alert(alert_json([], self.monitor), [], t_ns)
+        self.outputs.publish_alert(alert_json([], self.monitor, self.health), [], t_ns)
 
     def on_direction(self, t_ns: int, value: float) -> bool:
         """Feed a direction reading; True if accepted."""
@@ -95,6 +115,10 @@ class MonitorSession:
         its stay values if they are due, and the alert on a level change."""
         update = self.monitor.on_speed(t_ns, value)
         if update is not None:
+            wind = update.wind
+            if self.health and math.isfinite(wind.reference_speed):
+                self.health.on_wind(t_ns, wind.reference_speed,
+                                    math.degrees(wind.direction_from))
             if self.schedule.due(t_ns, bool(update.changes)):
                 self.outputs.publish_update(update)
             if update.changes:
@@ -110,11 +134,39 @@ class MonitorSession:
             self.publish_diagnostics(now_ns)
         return changes
 
+    def cut(self, entry: StayHealth, stamp_ns: int, ax: float, ay: float,
+            az: float) -> WindowJob | None:
+        """Feed one accelerometer sample of ``entry`` (header stamp [ns], sensor axes
+        [m/s^2]); the window it completes (samples and mean wind fixed now), else None."""
+        return self.health.cut(entry, stamp_ns, ax, ay, az)
+
+    def finish(self, entry: StayHealth, result: HealthResult, t_ns: int
+               ) -> LevelChange | None:
+        """Publish an analysed window of ``entry`` cut by the sample logged at ``t_ns``:
+        its health values; the alert and /diagnostics if the vibration level changed
+        (returned)."""
+        self.outputs.publish_health(entry.name, health_values(result, entry.labels), t_ns)
+        change = self.health.apply(entry, result, t_ns)
+        if change is not None:
+            self._announce([change], t_ns)
+        return change
+
+    def on_accel(self, entry: StayHealth, t_ns: int, stamp_ns: int, ax: float, ay: float,
+                 az: float) -> LevelChange | None:
+        """:meth:`cut`, and a window that falls due analysed and published at once (the
+        replay); the vibration level change, if any."""
+        job = self.cut(entry, stamp_ns, ax, ay, az)
+        if job is None:
+            return None
+        return self.finish(entry, self.health.analyse(entry, job), t_ns)
+
     def publish_diagnostics(self, now_ns: int) -> None:
         """A /diagnostics array of every status at ``now_ns``."""
         self.outputs.publish_diagnostics(
-            statuses(self.monitor, now_ns, self.node_label, self.hardware_id), now_ns)
+            statuses(self.monitor, now_ns, self.node_label, self.hardware_id, self.health),
+            now_ns)
 
     def _announce(self, changes: list[LevelChange], t_ns: int) -> None:
-        self.outputs.publish_alert(alert_json(changes, self.monitor), changes, t_ns)
+        self.outputs.publish_alert(alert_json(changes, self.monitor, self.health), changes,
+                                   t_ns)
         self.publish_diagnostics(t_ns)

@@ -15,6 +15,7 @@ import math
 from typing import NamedTuple
 
 from .monitor import REJECT_REASONS, Level, LevelChange, StayResult, StaySpec, WindMonitor
+from .vibration.fleet import VIBRATION, FleetHealth, StayHealth
 
 #: Diagnostic level bytes (diagnostic_msgs/DiagnosticStatus constants).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -165,14 +166,71 @@ def anemometer_status(monitor: WindMonitor, now_ns: int, node_label: str,
     return out.status(status_name(node_label, ANEMOMETER), hardware_id)
 
 
+def vibration_status(entry: StayHealth, node_label: str) -> Status:
+    """The status ``"<node>: <stay> vibration"`` of one stay's accelerometer: the level of
+    its latest window (modal amplitude against the limit, tension against the design),
+    what that window identified, and the input counters. An input that rejects samples,
+    withholds windows or drops them (the node's analysis queue full) is WARN at least."""
+    stats = entry.monitor.stats
+    out = _Builder()
+    if entry.level == Level.NOT_ASSESSED:
+        window = entry.monitor.settings.accumulator.window
+        out.summary(OK, f"no window analysed yet (one every step after {window:g} s of "
+                        "valid samples)")
+    else:
+        out.summary(int(entry.level), entry.reason)
+    troubles = [f"{n} {what}" for n, what in (
+        (stats.rejected_total, "samples rejected"), (entry.malformed, "payloads malformed"),
+        (sum(stats.windows_rejected.values()), "windows withheld"),
+        (entry.dropped, "windows dropped (analysis queue full)")) if n]
+    if troubles:
+        out.merge_summary(WARN, ", ".join(troubles))
+    out.add("level", entry.level.name)
+    out.add("accelerometer topic", entry.topic)
+    out.add("accepted samples", str(stats.accepted))
+    for reason, count in stats.rejected.items():
+        out.add(f"rejected {reason}", str(count))
+    out.add("malformed payloads", str(entry.malformed))
+    out.add("gaps", str(stats.gaps))
+    out.add("missing bins", str(stats.missing_bins))
+    out.add("windows analysed", str(stats.windows))
+    for reason, count in stats.windows_rejected.items():
+        out.add(f"windows withheld {reason}", str(count))
+    out.add("windows dropped", str(entry.dropped))
+    if entry.last is not None:
+        result, t_ns = entry.last
+        window = result.window
+        out.add("window end [s]", _fmt(window.end_ns / 1e9, 3))
+        out.add("window mean V [m/s]", _fmt(window.speed))
+        for label, mode in window.modes.items():
+            out.add(f"frequency {label} [Hz]", _fmt(mode.frequency, 5))
+            out.add(f"damping {label} [%]", _fmt(mode.damping_ratio * 100.0, 3))
+            out.add(f"model damping {label} [%]",
+                    _fmt(window.model.damping_ratio[label] * 100.0, 3))
+        peak = max((m.amplitude_ratio for m in window.response.modes.values()),
+                   default=math.nan)
+        out.add("peak amplitude / b [-]", _fmt(peak, 4))
+        out.add("amplitude limit / b [-]", _fmt(window.response.limit_ratio, 3))
+        tension = result.tension
+        out.add("tension [N]", result.tension_reason if tension is None
+                else _fmt(tension.tension, 0))
+        if tension is not None:
+            out.add("tension change [%]", _fmt(100.0 * tension.tension_change, 3))
+            out.add("tension change sigma [%]", _fmt(100.0 * tension.tension_change_sigma, 3))
+    return out.status(status_name(node_label, f"{entry.name} {VIBRATION}"), entry.topic)
+
+
 def statuses(monitor: WindMonitor, now_ns: int, node_label: str,
-             hardware_id: str) -> list[Status]:
-    """Every status of one /diagnostics message: each stay, then the anemometer."""
+             hardware_id: str, health: FleetHealth | None = None) -> list[Status]:
+    """Every status of one /diagnostics message: each stay, then the anemometer, then the
+    accelerometer of each stay that has one."""
     # The latest update lists the stays in the monitor's order.
     results = [None] * len(monitor.stays) if monitor.latest is None else monitor.latest.stays
     out = [_stay_status(monitor, stay, result, node_label)
            for stay, result in zip(monitor.stays, results)]
     out.append(anemometer_status(monitor, now_ns, node_label, hardware_id))
+    if health:
+        out.extend(vibration_status(entry, node_label) for entry in health.stays)
     return out
 
 
@@ -186,16 +244,18 @@ def change_record(change: LevelChange) -> dict:
             "to": change.level.name, "reason": change.reason}
 
 
-def alert_json(changes: list[LevelChange], monitor: WindMonitor) -> str:
-    """The alerts message: the changes and the current level of every stay."""
-    return json.dumps(
-        {
-            "changes": [change_record(c) for c in changes],
-            "levels": {name: level.name for name, level in monitor.levels.items()},
-            "anemometer": monitor.input_level.name,
-        },
-        separators=(",", ":"),
-    )
+def alert_json(changes: list[LevelChange], monitor: WindMonitor,
+               health: FleetHealth | None = None) -> str:
+    """The alerts message: the changes and the current level of every stay (and, with
+    accelerometers, ``vibration``: the vibration level of each stay that has one)."""
+    data = {
+        "changes": [change_record(c) for c in changes],
+        "levels": {name: level.name for name, level in monitor.levels.items()},
+        "anemometer": monitor.input_level.name,
+    }
+    if health:
+        data[VIBRATION] = health.levels()
+    return json.dumps(data, separators=(",", ":"))
 
 
 def change_text(change: LevelChange) -> str:

@@ -14,6 +14,21 @@
         cable_file: package://cable_gallop_ros/config/cables/seed_2c.yaml
         chord_bearing_deg: -1.0              # -1: the model file's bearing
         lower_end: first
+        # The stay's accelerometer (cable health from vibration): topic "" = none.
+        accelerometer:
+          topic: ""                  # sensor_msgs/msg/Imu; header stamp = sample time
+          position: 0.2              # s/l from the lower anchorage
+          axis_map: "+a1,+a2,+a3"    # stay direction of the sensor's x, y, z axes
+          rate: 100.0                # Hz, nominal input rate
+          output_rate: 2.0           # Hz, analysed samples (boxcar bins)
+          window: 10800.0            # s, analysis window (3 h)
+          step: 600.0                # s, between windows
+          max_abs: 50.0              # m/s^2, larger readings are rejected
+          max_gap: 5.0               # s, a longer silence restarts the window
+          max_missing: 0.01          # largest fraction of empty bins in a window
+          rate_tolerance: 0.05       # largest relative deviation of the measured rate
+          amplitude_limit_ratio: 0.5 # ERROR at 0.5 b zero-to-peak, WARN at 80 % of it
+          tension_tolerance: 0.05    # WARN beyond 5 % (and 2 sigma) from the design
     speed_topic: wind/speed
     direction_topic: wind/direction
     input_type: Float64
@@ -41,4 +56,5 @@
     record_path: ""          # MCAP file for inputs and outputs; "" = no recording
     record_flush_interval: 1.0  # s, longest time recorded data wait in memory
     hardware_id: anemometer
+    health_queue_depth: 16   # accelerometer windows waiting for the analysis thread
     not_assessed_level: OK   # NOT_ASSESSED is shown, not alarmed (README: Levels)

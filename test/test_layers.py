@@ -34,6 +34,8 @@ LAYERS = [
     "vibration", "vibration.stay", "vibration.identify", "vibration.response",
     "vibration.tension", "vibration.damping_trend", "vibration.accumulator",
     "vibration.health",
+    # every stay's health monitor and the one wind history: what the session feeds
+    "vibration.fleet",
     "status", "session", "stays",
     # bags and the one recorder
     "bag", "interfaces", "recording", "wind_source",

@@ -39,10 +39,29 @@ def test_params_file_holds_every_parameter_at_its_schema_default():
     names = params.pop("stay_names")
     assert params == expected  # every parameter, none unknown, each at its default
     for name in names:
-        assert set(stays[name]) == set(parameters.STAY_BY_NAME)
+        flat = {key: value for key, value in stays[name].items() if not isinstance(value, dict)}
+        flat |= {f"{parameters.ACCELEROMETER}{key}": value
+                 for key, value in stays[name].get("accelerometer", {}).items()}
+        assert set(flat) == set(parameters.STAY_BY_NAME)
+        accelerometer = {k: v for k, v in flat.items() if k.startswith("accelerometer.")}
+        assert accelerometer == {k: v for k, v in parameters.stay_defaults().items()
+                                 if k.startswith("accelerometer.")}
     # The file loads as the node would read it.
     loaded = parameters.load_parameters_file(REPO / "config" / "monitor.yaml")
     assert loaded.stay_names == names
+
+
+def test_accelerometer_defaults_are_the_cores():
+    """The schema's accelerometer defaults are those of the ROS-free core (one truth)."""
+    from cable_gallop_ros.vibration.accumulator import AccumulatorSettings
+    from cable_gallop_ros.vibration.fleet import health_settings
+    from cable_gallop_ros.vibration.response import AcceptanceLimits
+
+    values = parameters.stay_defaults() | {"accelerometer.topic": "accel"}
+    settings = health_settings("s", values)
+    assert settings.accumulator == AccumulatorSettings()
+    assert settings.limits == AcceptanceLimits()
+    assert health_settings("s", parameters.stay_defaults()) is None  # no topic: none
 
 
 def test_readme_parameter_table_is_the_schema():

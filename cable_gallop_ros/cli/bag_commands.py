@@ -43,7 +43,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     setup = setup_from_args(args)
     summary = replay_bag(args.bag, setup.stays, setup.settings, args.speed_topic,
                          args.direction_topic, csv_path=args.csv, mcap_path=args.mcap,
-                         progress=progress_printer("replay"), naming=setup.naming)
+                         progress=progress_printer("replay"), naming=setup.naming,
+                         params=setup.parameters)
     print(dumps(summary) if args.json else summary_text(summary))
     return 0
 
