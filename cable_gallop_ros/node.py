@@ -1,10 +1,14 @@
 """gallop_monitor: the ROS 2 node around :class:`session.MonitorSession`.
 
 Subscribes to wind speed and direction (std_msgs Float64 or Float32, sensor-data
-QoS) and publishes, per stay under the node's namespace:
+QoS), and to each stay's accelerometer where one is configured (sensor_msgs/Imu), and
+publishes, per stay under the node's namespace:
 
     <stay>/margin, utilization, critical_speed, least_margin, alpha, beta,
     damping_ratio                         std_msgs/Float64 (SI; angles in rad)
+    <stay>/frequency/<mode>, measured_damping/<mode>, tension, tension_change,
+    amplitude_ratio, observed_onset/<mode>
+                                          std_msgs/Float64, stays with an accelerometer
     fleet                                 std_msgs/Float64MultiArray (every stay, labelled)
     /diagnostics                          diagnostic_msgs/DiagnosticArray
     alerts                                std_msgs/String (JSON), reliable + transient local
@@ -14,17 +18,24 @@ recorder writes (:mod:`recording`), so a recording holds the published bytes.
 
 Every decision (averages, margins, levels, what to publish and when, the status
 texts) is made in the ROS-free core; this module adapts messages, parameters and
-timers. Parameters follow ros2/demos: declared with descriptors from the one
-schema (:mod:`parameters`), a change validated in the on-set callback and applied
-in the post-set callback. Nothing in the package imports this module.
+timers, and runs the accelerometer windows' analysis on one worker thread (a window
+is cut, its samples and mean wind fixed, in the callback of the sample that completes
+it; the worker's result is published from the executor thread). Parameters follow
+ros2/demos: declared with descriptors from the one schema (:mod:`parameters`), a change
+validated in the on-set callback and applied in the post-set callback. Nothing in the
+package imports this module.
 """
 
 from __future__ import annotations
 
 import difflib
+import functools
 import gc
+import queue
 import sys
+import threading
 import time
+from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
@@ -39,10 +50,18 @@ from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu
 from std_msgs.msg import Float32, Float64, Float64MultiArray, String
 
 from . import parameters
-from .bag import BagError, decode_scalar, encode_diagnostic_array, encode_float64
+from .bag import (
+    IMU_TYPE,
+    BagError,
+    decode_imu_sample,
+    decode_scalar,
+    encode_diagnostic_array,
+    encode_float64,
+)
 from .errors import UserError
 from .monitor import (
     FLEET_TOPIC,
@@ -66,6 +85,7 @@ from .status import (
     transport_status,
 )
 from .stays import check_stay_names, load_stays
+from .vibration.fleet import HEALTH_TOPICS, FleetHealth, StayHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 #: The topics of this many stays exist when the node reports ready; the others' are
@@ -86,6 +106,7 @@ LOST_REPORTED = "lost as reported by the middleware"
 WRONG_TYPE = "publishers of another type"  # now, from the ROS graph
 TRANSPORT_COUNTERS = (RECEIVED_SPEED, RECEIVED_DIRECTION, LOST_GAPS, LOST_REPORTED,
                       "incompatible QoS", WRONG_TYPE)
+RECEIVED_IMU = "received accelerometer messages"  # with accelerometers only
 # Parameters rclpy declares itself, or that are not ours to check.
 _FOREIGN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
@@ -126,8 +147,13 @@ class GallopMonitorNode(Node):
             stay: {spec.name: self._declare(f"stays.{stay}.{spec.name}", spec)
                    for spec in parameters.STAY_SCHEMA}
             for stay in check_stay_names(values["stay_names"])}
+        for stay, stay_values in stays_values.items():
+            found = parameters.stay_problems(stay, stay_values)
+            if found:
+                raise ParameterError("; ".join(found))
         self._params = NodeParameters(parameters.check(values), stays_values)
         stays = load_stays(self._params, log=self.get_logger().info)
+        self._health = FleetHealth(stays, self._params, log=self.get_logger().info)
         settings = MonitorSettings.from_parameters(self._params.values)
         p = self._params.values
         label = self.get_fully_qualified_name() if p["diagnostics_use_fqn"] else self.get_name()
@@ -139,9 +165,10 @@ class GallopMonitorNode(Node):
         if p["record_path"]:
             self._start_recording(p, stays)
         self.session = MonitorSession(WindMonitor(stays, settings), self, label,
-                                      p["hardware_id"], p["output_rate"])
+                                      p["hardware_id"], p["output_rate"], self._health)
         self._create_outputs(stays)
         self._create_inputs(p)
+        self._start_health(p)
         self.add_on_set_parameters_callback(self._validate_change)
         self.add_post_set_parameters_callback(self._apply_change)
         self.create_timer(p["diagnostics_period"], self._on_timer)
@@ -153,7 +180,9 @@ class GallopMonitorNode(Node):
         self.session.start(self._now_ns())
         names = ", ".join(s.name for s in stays[:5]) + (", ..." if len(stays) > 5 else "")
         self.get_logger().info(f"monitoring {len(stays)} stay(s) ({names}) from "
-                               f"{self._speed_topic} and {self._direction_topic}")
+                               f"{self._speed_topic} and {self._direction_topic}"
+                               + (f", {len(self._health.stays)} with an accelerometer"
+                                  if self._health else ""))
 
     def _start_recording(self, p: dict, stays) -> None:
         """Open the recording; if it cannot be opened, monitor without it (and say so)."""
@@ -258,6 +287,8 @@ class GallopMonitorNode(Node):
         # than the monitoring itself.
         self._quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self._names = tuple(stay.name for stay in stays)
+        self._index = {name: k for k, name in enumerate(self._names)}
+        self._health_by_name = {entry.name: entry for entry in self._health.stays}
         self._fleet = self.create_publisher(Float64MultiArray, FLEET_TOPIC, 10,
                                             event_callbacks=self._quiet)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10,
@@ -277,12 +308,17 @@ class GallopMonitorNode(Node):
                                                   clock=steady)
 
     def _create_stay_topics(self) -> None:
-        """The per-stay publishers of the next stay without them."""
+        """The per-stay publishers of the next stay without them (its health topics too
+        when it has an accelerometer)."""
         name = self._names[self._created]
+        entry = self._health_by_name.get(name)
+        health = () if entry is None else [
+            pattern.format(label=label) for pattern in HEALTH_TOPICS
+            for label in (entry.labels if "{label}" in pattern else ("",))]
         self._stay_publishers[self._created] = {
             topic: self.create_publisher(Float64, f"{name}/{topic}", 10,
                                          event_callbacks=self._quiet)
-            for topic in OUTPUT_TOPICS}
+            for topic in (*OUTPUT_TOPICS, *health)}
         self._created += 1
 
     def _create_topic_slice(self) -> None:
@@ -364,9 +400,117 @@ class GallopMonitorNode(Node):
         self._last_loss_ns = time.monotonic_ns()
 
     def destroy_node(self) -> None:
+        self._stop_health()
         if self._recorder is not None:
             self._recorder.close()
         super().destroy_node()
+
+    # -- accelerometers -----------------------------------------------------
+
+    def _start_health(self, p: dict) -> None:
+        """The accelerometer subscriptions (raw CDR: decoded here, recorded as received)
+        and the analysis worker with its bounded queue."""
+        self._imu_subscriptions = []
+        self._imu_topics: dict[str, str] = {}
+        self._worker = None
+        if not self._health:
+            return
+        self._transport[RECEIVED_IMU] = 0
+        qos = QoSProfile(depth=p["input_queue_depth"],
+                         reliability=qos_profile_sensor_data.reliability,
+                         durability=qos_profile_sensor_data.durability,
+                         history=qos_profile_sensor_data.history)
+        for entry in self._health.stays:
+            try:
+                subscription = self.create_subscription(
+                    Imu, entry.topic, functools.partial(self._on_imu, entry), qos,
+                    raw=True, event_callbacks=SubscriptionEventCallbacks(
+                        incompatible_qos=self._incompatible_input_qos,
+                        message_lost=self._input_lost, use_default_callbacks=False))
+            except (InvalidTopicNameException, ValueError) as exc:
+                raise ParameterError(f"stays.{entry.name}.accelerometer.topic = "
+                                     f"{entry.topic!r} is not a valid topic name: "
+                                     f"{str(exc).splitlines()[0]}") from None
+            self._imu_subscriptions.append((entry, subscription))
+            self._imu_topics[entry.name] = subscription.topic_name
+        # Windows go to one worker thread, in the order they were cut (a stay's damping
+        # trend depends on it); a window cut while the queue is full is dropped and
+        # counted. Results come back through a guard condition: published, recorded and
+        # levelled on the executor thread, like everything else.
+        self._jobs: queue.Queue = queue.Queue(maxsize=p["health_queue_depth"])
+        self._done: deque = deque()
+        self._done_guard = self.create_guard_condition(self._publish_done)
+        self._worker = threading.Thread(target=self._analyse_jobs, name="health-analysis",
+                                        daemon=True)
+        self._worker.start()
+
+    def _stop_health(self) -> None:
+        worker, self._worker = getattr(self, "_worker", None), None
+        if worker is None:
+            return
+        while True:  # the stop mark goes in even when the queue is full
+            try:
+                self._jobs.put_nowait(None)
+                break
+            except queue.Full:
+                try:
+                    self._jobs.get_nowait()
+                except queue.Empty:
+                    pass
+        worker.join(timeout=5.0)
+
+    def _analyse_jobs(self) -> None:
+        """The worker thread: analyse each window (numpy/scipy, off the executor)."""
+        while (item := self._jobs.get()) is not None:
+            entry, job, t_ns = item
+            try:
+                self._done.append((entry, self._health.analyse(entry, job), t_ns, ""))
+            except Exception as exc:  # noqa: BLE001 - a bug must not stop the other stays
+                self._done.append((entry, None, t_ns, f"{type(exc).__name__}: {exc}"))
+            self._done_guard.trigger()
+
+    def _publish_done(self) -> None:
+        """Analysed windows, on the executor thread: health values, levels, alerts."""
+        failures = []
+        while self._done:
+            entry, result, t_ns, failure = self._done.popleft()
+            if result is None:
+                failures.append(f"stay {entry.name}: window analysis failed: {failure}")
+                continue
+            self.session.finish(entry, result, t_ns)
+        if failures:
+            self.get_logger().error("\n".join(failures))
+
+    def _on_imu(self, entry: StayHealth, data: bytes) -> None:
+        """An accelerometer message, then every one already queued on the accelerometer
+        inputs: under load the executor pays its wait-set cost once per callback, and
+        20 000 messages per second must not mean 20 000 of them."""
+        self._handle_imu(entry, data)
+        for other, subscription in self._imu_subscriptions:
+            with subscription.handle:
+                while (taken := subscription.handle.take_message(Imu, True)):
+                    self._handle_imu(other, taken[0])
+
+    def _handle_imu(self, entry: StayHealth, data: bytes) -> None:
+        self._transport[RECEIVED_IMU] += 1
+        t_ns = self._now_ns()
+        if self._sim_time and t_ns <= 0:
+            self.monitor.reject(t_ns, "no_clock")
+            return
+        if self._recorder is not None:
+            self._recorder.record_input(self._imu_topics[entry.name], IMU_TYPE, data, t_ns)
+        try:
+            sample = decode_imu_sample(data)
+        except BagError:
+            entry.malformed += 1
+            return
+        job = self.session.cut(entry, *sample)
+        if job is None:
+            return
+        try:
+            self._jobs.put_nowait((entry, job, t_ns))
+        except queue.Full:
+            entry.dropped += 1
 
     # -- inputs -------------------------------------------------------------
 
@@ -512,6 +656,14 @@ class GallopMonitorNode(Node):
         self._alerts.publish(String(data=text))
         if self._recorder is not None:
             self._recorder.record_alert(text, t_ns)
+
+    def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
+        publishers = self._stay_publishers[self._index[stay]]
+        if publishers is not None:  # else its topics are not created yet
+            for suffix, value in values:
+                publishers[suffix].publish(encode_float64(value))
+        if self._recorder is not None:
+            self._recorder.record_health(stay, values, t_ns)
 
     def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
         # As CDR: building thousands of KeyValue objects per array would cost more.

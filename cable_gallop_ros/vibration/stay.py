@@ -115,8 +115,14 @@ class StayModel:
         return self.in_plane.grid.nodes
 
     def shape_at(self, label: str, s: np.ndarray) -> np.ndarray:
-        """psi(s) of mode ``label`` at abscissae s/l [-] (polynomial interpolation)."""
-        return BarycentricInterpolator(self.nodes, self.shape(label))(np.asarray(s, float))
+        """psi(s) of mode ``label`` at abscissae s/l [-] (polynomial interpolation).
+
+        The weights are computed with a fixed node permutation (``rng=0``): scipy permutes
+        the nodes at random otherwise, and the last bits of psi, and of every amplitude
+        computed from it, would change from call to call (a node and its replay must
+        agree bit for bit)."""
+        return BarycentricInterpolator(self.nodes, self.shape(label), rng=0)(
+            np.asarray(s, float))
 
     def shape_maximum(self, label: str) -> float:
         """max |psi(s)| over the span (the antinode value)."""

@@ -1,0 +1,288 @@
+"""Cable health from vibration in the node and the replay: the accelerometer parameters of
+the one schema, the bundled vibration bags replayed through the session (storm raises the
+amplitude level, the tension loss is flagged, calm is quiet), bad accelerometer input
+counted and never raised, and the live node on a vibration bag played into the graph,
+recorded, and replayed offline to the same health outputs bit for bit."""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import threading
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+import ros_helpers as rh
+import yaml
+
+from cable_gallop_ros.bag import (
+    IMU_TYPE,
+    BagWriter,
+    ReadReport,
+    decode_imu_sample,
+    encode_float64,
+    encode_imu,
+    read_bag,
+)
+from cable_gallop_ros.errors import UserError
+from cable_gallop_ros.parameters import ParameterError, load_parameters_file
+from cable_gallop_ros.replay import replay_bag, replay_setup
+from cable_gallop_ros.vibration.fleet import HEALTH_TOPICS
+
+STAY = "seed_2c"
+BAGS = Path(__file__).resolve().parents[1] / "bags"
+CABLE = "package://cable_gallop_ros/config/cables/seed_2c.yaml"
+NS = 1_000_000_000
+HEALTH_PREFIXES = tuple(p.split("/")[0] for p in HEALTH_TOPICS)
+
+
+def vibration_params(path: Path, topic: str = "/seed_2c/accel", **accelerometer) -> Path:
+    """config/monitor.yaml with the seed stay's accelerometer set (the bundled bags' sensor:
+    2 Hz, s/l = 0.2, axes a1, a2, a3)."""
+    values = {"topic": topic, "position": 0.2, "axis_map": "+a1,+a2,+a3", "rate": 2.0,
+              "output_rate": 2.0} | accelerometer
+    return rh.write_params(path, stays={STAY: {"cable_file": CABLE,
+                                               "accelerometer": values}})
+
+
+def replay_health(bag: Path, params: Path, **options):
+    setup = replay_setup(params)
+    return replay_bag(bag, setup.stays, setup.settings, naming=setup.naming,
+                      params=setup.parameters, **options)
+
+
+def health_messages(path: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log time, CDR) of every health output of a recording, in file order."""
+    return [(m.topic, m.log_time, m.data) for m in read_bag(path, ReadReport())
+            if m.topic.split("/")[-2:][0] in HEALTH_PREFIXES
+            or m.topic.rsplit("/", 1)[-1] in HEALTH_PREFIXES]
+
+
+# ---------------------------------------------------------------------------
+# Parameters
+
+
+@pytest.mark.parametrize("accelerometer, words", [
+    ({"axis_map": "+a1,+a1,+a3"}, "axis_map"),
+    ({"axis_map": "x,y,z"}, "axis_map"),
+    ({"rate": 2.0, "output_rate": 5.0}, "must not exceed"),
+    ({"window": 8.0, "output_rate": 1.0}, "fewer than 16 samples"),
+    ({"position": 1.0}, "out of range"),
+    ({"rate": "fast"}, "must be a number"),
+])
+def test_bad_accelerometer_settings_are_refused_in_one_line_naming_the_parameter(
+        tmp_path, accelerometer, words):
+    params = vibration_params(tmp_path / "p.yaml", **accelerometer)
+    with pytest.raises(ParameterError) as caught:
+        load_parameters_file(params)
+    text = str(caught.value)
+    assert "\n" not in text and words in text
+    assert f"stays.{STAY}.accelerometer." in text
+
+
+def test_a_misspelt_accelerometer_parameter_is_refused(tmp_path):
+    params = vibration_params(tmp_path / "p.yaml", windw=600.0)
+    with pytest.raises(ParameterError, match=f"unknown parameter stays.{STAY}.accelerometer"
+                       ".windw"):
+        load_parameters_file(params)
+
+
+def test_without_an_accelerometer_the_replay_reports_no_health(tmp_path):
+    params = rh.write_params(tmp_path / "p.yaml")
+    summary = replay_health(BAGS / "vibration_calm.mcap", params)
+    assert "health" not in summary.to_json()
+    assert "/seed_2c/accel" in summary.ignored_topics
+
+
+# ---------------------------------------------------------------------------
+# The bundled bags through the replay (the node's session, analysis at the cut)
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bundled")
+    params = vibration_params(folder / "p.yaml")
+    out = {}
+    for name in ("calm", "tension_loss", "storm"):
+        mcap = folder / f"{name}.mcap"
+        summary = replay_health(BAGS / f"vibration_{name}.mcap", params, mcap_path=str(mcap))
+        out[name] = (summary, mcap)
+    return out
+
+
+def vibration_changes(summary) -> list[dict]:
+    return [c for c in summary.changes if c["name"] == f"{STAY}/vibration"]
+
+
+def test_calm_is_quiet_and_reads_the_design_tension(bundled):
+    summary, _ = bundled["calm"]
+    health = summary.health[STAY]
+    assert health["windows"] == 1 and health["worst_level"] == "OK"
+    assert health["peak_amplitude_ratio"] < 0.4  # of a limit of 0.5 b
+    assert abs(health["last"]["tension_change"]) < 0.01
+    assert sum(health["input"]["rejected"].values()) == 0
+    assert [c["to"] for c in vibration_changes(summary)] == ["OK"]
+
+
+def test_the_storm_raises_the_amplitude_level(bundled):
+    summary, mcap = bundled["storm"]
+    health = summary.health[STAY]
+    assert health["worst_level"] == "ERROR"
+    assert health["peak_amplitude_ratio"] > 0.5  # the limit
+    assert "tension" not in health["last"]  # galloping: the frequencies are not read
+    assert any(c["to"] == "ERROR" and "amplitude" in c["reason"]
+               for c in vibration_changes(summary))
+    amplitudes = [struct.unpack_from("<d", data, 4)[0] for topic, _, data in
+                  health_messages(mcap) if topic.endswith(f"{STAY}/amplitude_ratio")]
+    assert len(amplitudes) == health["windows"] == 4
+    assert max(amplitudes) == health["peak_amplitude_ratio"]
+
+
+def test_the_tension_loss_is_flagged(bundled):
+    summary, _ = bundled["tension_loss"]
+    health = summary.health[STAY]
+    assert -0.12 < health["last"]["tension_change"] < -0.08  # simulated: -10 %
+    changes = vibration_changes(summary)
+    assert changes and "tension -10." in changes[-1]["reason"]
+
+
+def test_health_outputs_are_numbers_on_the_documented_topics(bundled):
+    _, mcap = bundled["calm"]
+    messages = health_messages(mcap)
+    topics = {topic for topic, _, _ in messages}
+    expected = {f"/{STAY}/{p.format(label=label)}" for p in HEALTH_TOPICS
+                for label in ("v1", "v2", "w1", "w2") if not p.startswith("observed_onset")}
+    assert topics == expected  # one window gives no trend: no onset
+    assert all(math.isfinite(struct.unpack_from("<d", data, 4)[0]) for _, _, data in messages)
+
+
+# ---------------------------------------------------------------------------
+# Bad input
+
+
+def test_bad_accelerometer_samples_are_counted_by_reason_and_never_raise(tmp_path):
+    bag = tmp_path / "bad.mcap"
+    t0 = 1_700_000_000 * NS
+    with BagWriter(bag) as writer:
+        speed = writer.channel("/wind/speed", "std_msgs/msg/Float64", "sensor")
+        direction = writer.channel("/wind/direction", "std_msgs/msg/Float64", "sensor")
+        accel = writer.channel("/seed_2c/accel", IMU_TYPE, "sensor")
+        for k in range(400):  # 200 s at 2 Hz
+            t = t0 + k * NS // 2
+            if k % 4 == 0:
+                writer.write(speed, t, encode_float64(5.0))
+                writer.write(direction, t, encode_float64(47.0))
+            value = {10: math.nan, 11: math.inf, 12: 1e6}.get(k, 0.01 * math.sin(k))
+            stamp = t - NS if k == 20 else t  # 20: backwards in time
+            if k in (30, 31):
+                writer.write(accel, t, b"\x00\x01\x00\x00garbage")  # malformed payloads
+                continue
+            writer.write(accel, t, encode_imu(stamp, "imu", (0.0, value, value), 1e-6))
+    params = vibration_params(tmp_path / "p.yaml", window=60.0, step=60.0)
+    summary = replay_health(bag, params)
+    counts = summary.health[STAY]["input"]
+    assert counts["malformed"] == 2
+    assert counts["rejected"]["not_finite"] == 2
+    assert counts["rejected"]["above_limit"] == 1
+    assert counts["rejected"]["out_of_order"] == 1
+    assert summary.health[STAY]["windows"] >= 2
+    with pytest.raises(UserError):
+        decode_imu_sample(b"\x00\x01\x00\x00garbage")
+
+
+# ---------------------------------------------------------------------------
+# The live node
+
+
+@pytest.fixture(scope="module")
+def ros_env():
+    pytest.importorskip("rclpy")
+    with rh.private_graph(91) as env:
+        yield env
+
+
+def first_seconds(source: Path, target: Path, seconds: float) -> Path:
+    """The first ``seconds`` of a bag, as a bag (same channels and QoS)."""
+    messages = list(read_bag(source, ReadReport()))
+    end = messages[0].log_time + int(seconds * NS)
+    with BagWriter(target) as writer:
+        channels = {}
+        for m in messages:
+            if m.log_time > end:
+                continue
+            if m.topic not in channels:
+                channels[m.topic] = writer.channel(m.topic, m.type_name, "sensor")
+            writer.write(channels[m.topic], m.log_time, m.data)
+    return target
+
+
+def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_for_bit(
+        ros_env, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from cable_gallop_ros.ros_tools import play_bag
+
+    ns = f"/vn{os.getpid()}"
+    bag = first_seconds(BAGS / "vibration_calm.mcap", tmp_path / "calm_20min.mcap", 1200.0)
+    recording = tmp_path / "node.mcap"
+    params = vibration_params(tmp_path / "p.yaml", topic=f"{STAY}/accel", window=300.0,
+                              step=150.0)
+    document = yaml.safe_load(params.read_text(encoding="utf-8"))
+    document[rh.NODE_KEY]["ros__parameters"]["record_path"] = str(recording)
+    params.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    node = rh.NodeProcess(rh.node_command(params, ns, {}, ("-p", "use_sim_time:=true")),
+                          ros_env, tmp_path, "live")
+    probe = rh.Probe("probe_vibration")
+    amplitudes = rh.record_floats(probe, f"{ns}/{STAY}/amplitude_ratio")
+    alerts = rh.record_alerts(probe, ns)
+    stop = threading.Event()
+    remap = {"/wind/speed": f"{ns}/wind/speed", "/wind/direction": f"{ns}/wind/direction",
+             f"/{STAY}/accel": f"{ns}/{STAY}/accel"}
+    try:
+        assert probe.spin_until(lambda: bool(alerts), rh.STARTUP_TIMEOUT), node.output()
+        assert "vibration" in alerts[-1]  # the initial state names the accelerometer stays
+        player = threading.Thread(target=lambda: play_bag(
+            bag, rate=100.0, clock_rate=200.0, remap=remap, should_stop=stop.is_set),
+            daemon=True)
+        player.start()
+        probe.spin_until(lambda: not player.is_alive(), 60.0)
+        # The last window's analysis comes from the worker shortly after the last sample.
+        probe.spin_until(lambda: len(amplitudes) >= 6, 10.0)
+        probe.spin_for(1.0)
+    finally:
+        stop.set()
+        probe.close()
+        rc, _ = node.stop()
+    assert rc == 0, node.output()
+    live = health_messages(recording)
+    recorded_amplitudes = [struct.unpack_from("<d", data, 4)[0] for topic, _, data in live
+                           if topic.endswith("/amplitude_ratio")]
+    # (1200 - 300) / 150 + 1 = 7 windows, less any the clock's start cost.
+    assert len(recorded_amplitudes) >= 6, node.output()[-3000:]
+    assert amplitudes == recorded_amplitudes  # what went out is what was recorded
+    # The node's /diagnostics carry the vibration status with its input counters.
+    arrays = [deserialize_message(m.data, DiagnosticArray)
+              for m in read_bag(recording, topics={"/diagnostics"})]
+    vibration = [s for a in arrays for s in a.status if s.name.endswith(f"{STAY} vibration")]
+    assert vibration, "no vibration status"
+    values = {kv.key: kv.value for kv in vibration[-1].values}
+    assert int(values["accepted samples"]) > 2000 and values["windows dropped"] == "0"
+
+    # Offline: the recording through the replay, with the node's parameters.
+    replayed = tmp_path / "replay.mcap"
+    setup = replay_setup(params)
+    summary = replay_bag(recording, setup.stays, setup.settings, naming=setup.naming,
+                         params=setup.parameters, mcap_path=str(replayed))
+    assert summary.health[STAY]["windows"] == len(recorded_amplitudes)
+    by_topic: dict[str, list] = defaultdict(list)
+    for topic, t, data in live:
+        by_topic[topic].append((t, data))
+    again: dict[str, list] = defaultdict(list)
+    for topic, t, data in health_messages(replayed):
+        again[topic].append((t, data))
+    # Five-minute windows identify the in-plane modes (w1 at 0.085 Hz needs longer).
+    assert {t for t in by_topic if "/frequency/" in t}, sorted(by_topic)
+    assert again == by_topic  # every health value, bit for bit, at the same log times
