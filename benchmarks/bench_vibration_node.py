@@ -1,0 +1,254 @@
+"""Benchmark: many accelerometers into one gallop_monitor node, against plain rclpy.
+
+Run:  python benchmarks/bench_vibration_node.py [--stays 200] [--rate 100] [--seconds 10]
+      [--rounds 3] [--window 10800]
+
+Real processes over DDS on a private domain (localhost discovery), both alive in one
+run: the monitor with N stays, each with one accelerometer (sensor_msgs/msg/Imu on
+``accel/stay<k>``, header stamp = send time), and a baseline: a plain rclpy node with
+the same N Imu subscriptions (the same QoS, messages deserialised by rclpy, a callback
+that counts). In each round this process publishes N x rate Imu messages per second
+(pre-serialised CDR, published raw) to the monitor for S seconds, then to the baseline
+for S seconds, and reads both processes' CPU time from /proc over each phase.
+
+Printed per round: the messages sent per second, the share each receiver handled (the
+monitor's own count from its input-transport status, the baseline's from a counter
+topic), and the cores each used; the ratio monitor / baseline. With the default 3 h
+window no analysis window falls due during a run: the figures are the streaming cost
+(receive, record-free validation, binning). ``--window 60`` makes every stay cut a
+window every minute (analysis on the worker thread included; the windows are too short
+for a meaningful identification, the cost is what is measured). The machine is shared:
+figures vary between runs; the paired phases are what to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_node import _cpu_seconds, _spread, _start, _stop  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+COUNT_TOPIC = "/baseline/count"
+
+
+def run_baseline(stays: int) -> None:
+    """The baseline: N plain Imu subscriptions (deserialised), a callback that counts,
+    the count published every second."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float64
+
+    rclpy.init(args=sys.argv)
+    node = rclpy.create_node("baseline")
+    qos = QoSProfile(depth=50, reliability=qos_profile_sensor_data.reliability,
+                     durability=qos_profile_sensor_data.durability,
+                     history=qos_profile_sensor_data.history)
+    count = [0]
+
+    def on_imu(msg: Imu) -> None:
+        count[0] += 1
+
+    subscriptions = [node.create_subscription(Imu, f"accel/stay{k:04d}", on_imu, qos)
+                     for k in range(stays)]
+    out = node.create_publisher(Float64, COUNT_TOPIC, 10)
+    node.create_timer(1.0, lambda: out.publish(Float64(data=float(count[0]))))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        del subscriptions
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _params_file(folder: Path, model: Path, stays: int, rate: float, window: float) -> Path:
+    names = [f"stay{k:04d}" for k in range(stays)]
+    lines = ["/**/gallop_monitor:", "  ros__parameters:",
+             f"    stay_names: [{', '.join(names)}]", "    input_queue_depth: 200",
+             "    health_queue_depth: 1000", "    stays:"]
+    for name in names:
+        lines += [f"      {name}:", f"        model_file: {model}", "        accelerometer:",
+                  f"          topic: /accel/{name}", f"          rate: {rate!r}",
+                  f"          window: {window!r}", f"          step: {window!r}"]
+    path = folder / f"params_vibration_{stays}.yaml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+class Feeder:
+    """This process's node: Imu publishers of both receivers, and the counters."""
+
+    def __init__(self, stays: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import Imu
+        from std_msgs.msg import Float64, String
+
+        from cable_gallop_ros.bag import encode_imu
+
+        self.rclpy = rclpy
+        self.encode = encode_imu
+        self.node = rclpy.create_node("vibration_feeder")
+        self.publishers_of = {
+            who: [self.node.create_publisher(Imu, f"{prefix}/accel/stay{k:04d}",
+                                             qos_profile_sensor_data)
+                  for k in range(stays)]
+            for who, prefix in (("monitor", ""), ("baseline", "/baseline"))}
+        self.received = {"monitor": 0, "baseline": 0}
+        self.alerts = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.node.create_subscription(Float64, COUNT_TOPIC, self._on_count, 10)
+        self.node.create_subscription(String, "/monitor/alerts", self.alerts.append,
+                                      _latched())
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith("input transport"):
+                for kv in status.values:
+                    if kv.key == "received accelerometer messages":
+                        self.received["monitor"] = int(kv.value)
+
+    def _on_count(self, msg) -> None:
+        self.received["baseline"] = int(msg.data)
+
+    def spin_until(self, condition, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if condition():
+                return True
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        return condition()
+
+    def feed(self, who: str, seconds: float, rate: float) -> int:
+        """Publish one message per topic every 1/rate s for ``seconds``; messages sent."""
+        publishers = self.publishers_of[who]
+        period = 1.0 / rate
+        sent = 0
+        start = time.monotonic()
+        tick = start
+        k = 0
+        while tick - start < seconds:
+            stamp = time.time_ns()
+            value = 0.01 * ((k % 50) - 25)
+            data = self.encode(stamp, "imu", (0.1, value, -value), 1e-6)
+            for publisher in publishers:
+                publisher.publish(data)
+            sent += len(publishers)
+            k += 1
+            tick += period
+            while (now := time.monotonic()) < tick:
+                self.rclpy.spin_once(self.node, timeout_sec=max(0.0, tick - now))
+        return sent
+
+
+def _latched():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stays", type=int, default=200)
+    parser.add_argument("--rate", type=float, default=100.0, help="Hz per accelerometer")
+    parser.add_argument("--seconds", type=float, default=10.0, help="per phase")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--window", type=float, default=10800.0, help="analysis window [s]")
+    parser.add_argument("--baseline", type=int, help=argparse.SUPPRESS)
+    args, _ros_args = parser.parse_known_args()
+    if args.baseline is not None:
+        run_baseline(args.baseline)
+        return
+
+    from cable_gallop_ros.ros_tools import use_private_ros_graph
+
+    env = use_private_ros_graph()
+    print(f"machine load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
+          "(other processes share it)")
+    folder = Path(tempfile.mkdtemp(prefix="bench_vibration_node_"))
+    from cable_gallop_ros.config import load_cable
+    from cable_gallop_ros.model_file import save_model
+    from cable_gallop_ros.precompute import build_model
+
+    model = folder / "seed_2c.model.json"
+    save_model(build_model(load_cable(REPO / "config/cables/seed_2c.yaml")), model)
+    params = _params_file(folder, model, args.stays, args.rate, args.window)
+
+    import rclpy
+
+    rclpy.init()
+    feeder = Feeder(args.stays)
+    monitor = _start([sys.executable, "-m", "cable_gallop_ros.node", "--ros-args", "-r",
+                      "__ns:=/monitor", "--params-file", str(params)], env,
+                     folder / "monitor.log")
+    baseline = _start([sys.executable, str(Path(__file__).resolve()), "--baseline",
+                       str(args.stays), "--ros-args", "-r", "__ns:=/baseline"], env,
+                      folder / "baseline.log")
+    rows = []
+    try:
+        if not feeder.spin_until(lambda: bool(feeder.alerts), 120.0):
+            raise RuntimeError("the monitor did not come up: "
+                               + (folder / "monitor.log").read_text()[-2000:])
+        every = [p for pair in feeder.publishers_of.values() for p in pair]
+        feeder.spin_until(lambda: all(p.get_subscription_count() for p in every), 60.0)
+        feeder.spin_until(lambda: False, 2.0)
+        for _ in range(args.rounds):
+            row = {}
+            for who in ("monitor", "baseline"):
+                feeder.spin_until(lambda: False, 1.5)  # counters of the previous phase
+                received0 = dict(feeder.received)
+                cpu0 = {name: _cpu_seconds(p.pid) for name, p in
+                        (("monitor", monitor), ("baseline", baseline))}
+                wall0 = time.monotonic()
+                sent = feeder.feed(who, args.seconds, args.rate)
+                wall = time.monotonic() - wall0
+                cpu = {name: (_cpu_seconds(p.pid) - cpu0[name]) / wall for name, p in
+                       (("monitor", monitor), ("baseline", baseline))}
+                feeder.spin_until(lambda: False, 1.5)  # the counters after the phase
+                handled = (feeder.received[who] - received0[who]) / sent
+                row[who] = {"sent_rate": sent / wall, "cores": cpu[who],
+                            "idle_other": cpu["baseline" if who == "monitor" else "monitor"],
+                            "handled": handled,
+                            # CPU per message handled [us]: the fair comparison when a
+                            # receiver cannot keep up and drops part of the load
+                            "us_per_message": 1e6 * cpu[who] * wall / max(1.0, handled * sent)}
+            rows.append(row)
+            m, b = row["monitor"], row["baseline"]
+            print(f"round: monitor {m['cores']:.3f} cores ({m['sent_rate']:.0f} msg/s sent, "
+                  f"{100 * m['handled']:.1f} % handled); baseline {b['cores']:.3f} cores "
+                  f"({b['sent_rate']:.0f} msg/s, {100 * b['handled']:.1f} %); ratio "
+                  f"{m['cores'] / b['cores']:.2f}; per message handled "
+                  f"{m['us_per_message']:.1f} / {b['us_per_message']:.1f} us", flush=True)
+    finally:
+        _stop(monitor)
+        _stop(baseline)
+        feeder.node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"\n{args.stays} accelerometers at {args.rate:g} Hz, window {args.window:g} s, "
+          f"{args.rounds} rounds of {args.seconds:g} s (min / median / max):")
+    for who in ("monitor", "baseline"):
+        print(f"  {who}: cores {_spread([r[who]['cores'] for r in rows])}, handled "
+              f"{_spread([100 * r[who]['handled'] for r in rows], '{:.1f}')} %, sent "
+              f"{_spread([r[who]['sent_rate'] for r in rows], '{:.0f}')} msg/s, CPU per "
+              f"message handled {_spread([r[who]['us_per_message'] for r in rows], '{:.1f}')}"
+              " us")
+    print(f"  ratio monitor / baseline: cores "
+          f"{_spread([r['monitor']['cores'] / r['baseline']['cores'] for r in rows], '{:.2f}')}"
+          f", CPU per message handled "
+          f"{_spread([r['monitor']['us_per_message'] / r['baseline']['us_per_message'] for r in rows], '{:.2f}')}")
+    print(f"machine load average {os.getloadavg()[0]:.2f}; logs in {folder}")
+
+
+if __name__ == "__main__":
+    main()
