@@ -243,10 +243,11 @@ def main() -> None:
               f"{_spread([r[who]['sent_rate'] for r in rows], '{:.0f}')} msg/s, CPU per "
               f"message handled {_spread([r[who]['us_per_message'] for r in rows], '{:.1f}')}"
               " us")
-    print(f"  ratio monitor / baseline: cores "
-          f"{_spread([r['monitor']['cores'] / r['baseline']['cores'] for r in rows], '{:.2f}')}"
-          f", CPU per message handled "
-          f"{_spread([r['monitor']['us_per_message'] / r['baseline']['us_per_message'] for r in rows], '{:.2f}')}")
+    cores = [r["monitor"]["cores"] / r["baseline"]["cores"] for r in rows]
+    per_message = [r["monitor"]["us_per_message"] / r["baseline"]["us_per_message"]
+                   for r in rows]
+    print(f"  ratio monitor / baseline: cores {_spread(cores, '{:.2f}')}, CPU per message "
+          f"handled {_spread(per_message, '{:.2f}')}")
     print(f"machine load average {os.getloadavg()[0]:.2f}; logs in {folder}")
 
 
