@@ -15,9 +15,11 @@ Printed per round: the messages sent per second, the share each receiver handled
 monitor's own count from its input-transport status, the baseline's from a counter
 topic), and the cores each used; the ratio monitor / baseline. With the default 3 h
 window no analysis window falls due during a run: the figures are the streaming cost
-(receive, record-free validation, binning). ``--window 60`` makes every stay cut a
-window every minute (analysis on the worker thread included; the windows are too short
-for a meaningful identification, the cost is what is measured). The machine is shared:
+(receive, record-free validation, binning). ``--window 8`` makes every stay cut a
+window every 8 s of its phase (the analysis on the worker thread included; such windows
+are far too short for a meaningful identification, the cost is what is measured; the
+window must be shorter than a phase, as the pause between phases is a gap that restarts
+it). The windows analysed are counted from the monitor's vibration statuses. The machine is shared:
 figures vary between runs; the paired phases are what to compare.
 """
 
@@ -78,7 +80,9 @@ def _params_file(folder: Path, model: Path, stays: int, rate: float, window: flo
     for name in names:
         lines += [f"      {name}:", f"        model_file: {model}", "        accelerometer:",
                   f"          topic: /accel/{name}", f"          rate: {rate!r}",
-                  f"          window: {window!r}", f"          step: {window!r}"]
+                  f"          window: {window!r}", f"          step: {window!r}",
+                  # windows of a run that loses messages are analysed, not withheld
+                  "          rate_tolerance: 0.5", "          max_missing: 0.5"]
     path = folder / f"params_vibration_{stays}.yaml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -105,6 +109,7 @@ class Feeder:
                   for k in range(stays)]
             for who, prefix in (("monitor", ""), ("baseline", "/baseline"))}
         self.received = {"monitor": 0, "baseline": 0}
+        self.windows = 0  # analysed by the monitor, over every stay
         self.alerts = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.node.create_subscription(Float64, COUNT_TOPIC, self._on_count, 10)
@@ -112,6 +117,10 @@ class Feeder:
                                       _latched())
 
     def _on_diagnostics(self, msg) -> None:
+        windows = [int(kv.value) for status in msg.status if status.name.endswith(" vibration")
+                   for kv in status.values if kv.key == "windows analysed"]
+        if windows:
+            self.windows = sum(windows)
         for status in msg.status:
             if status.name.endswith("input transport"):
                 for kv in status.values:
@@ -248,6 +257,7 @@ def main() -> None:
                    for r in rows]
     print(f"  ratio monitor / baseline: cores {_spread(cores, '{:.2f}')}, CPU per message "
           f"handled {_spread(per_message, '{:.2f}')}")
+    print(f"  windows analysed by the monitor: {feeder.windows}")
     print(f"machine load average {os.getloadavg()[0]:.2f}; logs in {folder}")
 
 
