@@ -153,7 +153,7 @@ class GallopMonitorNode(Node):
                 raise ParameterError("; ".join(found))
         self._params = NodeParameters(parameters.check(values), stays_values)
         stays = load_stays(self._params, log=self.get_logger().info)
-        self._health = FleetHealth(stays, self._params, log=self.get_logger().info)
+        self._health = FleetHealth(stays, self._params)
         settings = MonitorSettings.from_parameters(self._params.values)
         p = self._params.values
         label = self.get_fully_qualified_name() if p["diagnostics_use_fqn"] else self.get_name()

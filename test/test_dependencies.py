@@ -58,7 +58,8 @@ IMPORTS = {
 
 def imported_names(path: Path) -> set[str]:
     """Top-level names of the absolute imports in ``path`` (pytest.importorskip too),
-    without the standard library, this package and the test folder's own modules."""
+    without the standard library, this package and the test and benchmark folders' own
+    modules."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     names = set()
     for node in ast.walk(tree):
@@ -70,7 +71,7 @@ def imported_names(path: Path) -> set[str]:
               and node.func.attr == "importorskip" and node.args
               and isinstance(node.args[0], ast.Constant)):
             names.add(node.args[0].value)
-    local = {p.stem for p in (REPO / "test").glob("*.py")}
+    local = {p.stem for folder in ("test", "benchmarks") for p in (REPO / folder).glob("*.py")}
     return {n.split(".")[0] for n in names} - set(sys.stdlib_module_names) - {PACKAGE} - local
 
 

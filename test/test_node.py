@@ -411,6 +411,9 @@ STARTUP_CASES = {
     "stay_names_empty": ("good", ("-p", "stay_names:=[]")),
     "misspelt_parameter": ("good", ("-p", "warn_utilisation:=0.5")),
     "huge_integer": ("good", ("-p", "input_queue_depth:=" + "7" * 5000)),
+    "accelerometer_axis_map": ("good", ("-p", f"stays.{STAY}.accelerometer.topic:=accel",
+                                        "-p", f"stays.{STAY}.accelerometer.axis_map:=x,y,z")),
+    "accelerometer_topic": ("good", ("-p", f"stays.{STAY}.accelerometer.topic:=bad topic")),
 }
 
 
@@ -499,6 +502,8 @@ def test_integer_for_real_parameter_is_taken_as_that_number(startup_runs):
     ("misspelt_parameter", ("unknown parameter warn_utilisation",
                             "did you mean warn_utilization?")),
     ("huge_integer", ("input_queue_depth must be a whole number", "(5002 characters)")),
+    ("accelerometer_axis_map", (f"stays.{STAY}.accelerometer.axis_map", "'x,y,z'")),
+    ("accelerometer_topic", (f"stays.{STAY}.accelerometer.topic", "not a valid topic name")),
 ])
 def test_start_up_refusals_are_one_line(startup_runs, case, words):
     assert_one_error_line(startup_runs[case], *words)
