@@ -31,11 +31,8 @@ from __future__ import annotations
 import difflib
 import functools
 import gc
-import queue
 import sys
-import threading
 import time
-from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
@@ -85,7 +82,7 @@ from .status import (
     transport_status,
 )
 from .stays import check_stay_names, load_stays
-from .vibration.fleet import HEALTH_TOPICS, FleetHealth, StayHealth
+from .vibration.fleet import HEALTH_TOPICS, AnalysisWorker, FleetHealth, StayHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 #: The topics of this many stays exist when the node reports ready; the others' are
@@ -433,47 +430,22 @@ class GallopMonitorNode(Node):
                                      f"{str(exc).splitlines()[0]}") from None
             self._imu_subscriptions.append((entry, subscription))
             self._imu_topics[entry.name] = subscription.topic_name
-        # Windows go to one worker thread, in the order they were cut (a stay's damping
-        # trend depends on it); a window cut while the queue is full is dropped and
-        # counted. Results come back through a guard condition: published, recorded and
-        # levelled on the executor thread, like everything else.
-        self._jobs: queue.Queue = queue.Queue(maxsize=p["health_queue_depth"])
-        self._done: deque = deque()
+        # Windows go to one worker thread, in the order they were cut; results come back
+        # through a guard condition: published, recorded and levelled on the executor
+        # thread, like everything else.
         self._done_guard = self.create_guard_condition(self._publish_done)
-        self._worker = threading.Thread(target=self._analyse_jobs, name="health-analysis",
-                                        daemon=True)
-        self._worker.start()
+        self._worker = AnalysisWorker(self._health, p["health_queue_depth"],
+                                      self._done_guard.trigger)
 
     def _stop_health(self) -> None:
         worker, self._worker = getattr(self, "_worker", None), None
-        if worker is None:
-            return
-        while True:  # the stop mark goes in even when the queue is full
-            try:
-                self._jobs.put_nowait(None)
-                break
-            except queue.Full:
-                try:
-                    self._jobs.get_nowait()
-                except queue.Empty:
-                    pass
-        worker.join(timeout=5.0)
-
-    def _analyse_jobs(self) -> None:
-        """The worker thread: analyse each window (numpy/scipy, off the executor)."""
-        while (item := self._jobs.get()) is not None:
-            entry, job, t_ns = item
-            try:
-                self._done.append((entry, self._health.analyse(entry, job), t_ns, ""))
-            except Exception as exc:  # noqa: BLE001 - a bug must not stop the other stays
-                self._done.append((entry, None, t_ns, f"{type(exc).__name__}: {exc}"))
-            self._done_guard.trigger()
+        if worker is not None:
+            worker.stop()
 
     def _publish_done(self) -> None:
         """Analysed windows, on the executor thread: health values, levels, alerts."""
         failures = []
-        while self._done:
-            entry, result, t_ns, failure = self._done.popleft()
+        for entry, result, t_ns, failure in self._worker.take() if self._worker else ():
             if result is None:
                 failures.append(f"stay {entry.name}: window analysis failed: {failure}")
                 continue
@@ -505,12 +477,8 @@ class GallopMonitorNode(Node):
             entry.malformed += 1
             return
         job = self.session.cut(entry, *sample)
-        if job is None:
-            return
-        try:
-            self._jobs.put_nowait((entry, job, t_ns))
-        except queue.Full:
-            entry.dropped += 1
+        if job is not None:
+            self._worker.submit(entry, job, t_ns)  # a full queue drops it, counted
 
     # -- inputs -------------------------------------------------------------
 

@@ -286,3 +286,48 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     # Five-minute windows identify the in-plane modes (w1 at 0.085 Hz needs longer).
     assert {t for t in by_topic if "/frequency/" in t}, sorted(by_topic)
     assert again == by_topic  # every health value, bit for bit, at the same log times
+
+
+# ---------------------------------------------------------------------------
+# The analysis worker of the node
+
+
+class SlowHealth:
+    """A FleetHealth stand-in whose analysis waits for a gate (and fails on job "bad")."""
+
+    def __init__(self) -> None:
+        self.gate = threading.Event()
+        self.started = threading.Event()
+
+    def analyse(self, entry, job):
+        self.started.set()
+        assert self.gate.wait(10.0)
+        if job == "bad":
+            raise ValueError("a broken window")
+        return f"{entry.name}:{job}"
+
+
+def test_the_worker_drops_and_counts_windows_when_full_and_keeps_their_order():
+    from cable_gallop_ros.vibration.fleet import AnalysisWorker, StayHealth
+
+    health = SlowHealth()
+    notified = threading.Semaphore(0)
+    worker = AnalysisWorker(health, 2, notified.release)
+    a, b = (StayHealth(name, f"{name}/accel", None, 0.05) for name in ("a", "b"))
+    try:
+        assert worker.submit(a, "w0", 10)
+        assert health.started.wait(5.0)  # the worker holds w0: two may wait
+        assert worker.submit(b, "w1", 20) and worker.submit(a, "bad", 30)
+        assert not worker.submit(b, "w3", 40)  # full: dropped, counted, not blocking
+        assert (a.dropped, b.dropped) == (0, 1)
+        health.gate.set()
+        for _ in range(3):
+            assert notified.acquire(timeout=5.0)
+        results = worker.take()
+    finally:
+        health.gate.set()
+        worker.stop()
+    assert [(e.name, r, t) for e, r, t, _ in results] == [
+        ("a", "a:w0", 10), ("b", "b:w1", 20), ("a", None, 30)]
+    assert "ValueError: a broken window" in results[-1][3]  # a failure is reported
+    assert worker.take() == []

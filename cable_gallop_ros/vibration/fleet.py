@@ -250,3 +250,72 @@ class FleetHealth:
     def levels(self) -> dict[str, str]:
         """{stay: vibration level name} of the stays with an accelerometer."""
         return {entry.name: entry.level.name for entry in self.stays}
+
+
+class AnalysisWorker:
+    """One thread that analyses the windows cut by the executor, in the order they were
+    cut (a stay's damping trend depends on it), from a bounded queue.
+
+    :meth:`submit` never blocks: a window cut while ``depth`` windows wait is dropped and
+    counted on its stay (``StayHealth.dropped``). Results wait in :meth:`take` for the
+    caller's thread (the node's executor: it publishes, records and levels them); after
+    each one ``notify`` is called from the worker (the node triggers a guard condition).
+
+    Args:
+        health: the stays' monitors (:meth:`FleetHealth.analyse`).
+        depth: windows that may wait [-].
+        notify: called (from the worker thread) after each result.
+    """
+
+    def __init__(self, health: FleetHealth, depth: int, notify) -> None:
+        import queue
+        import threading
+        from collections import deque
+
+        self._health = health
+        self._notify = notify
+        self._full = queue.Full
+        self._jobs = queue.Queue(maxsize=depth)
+        self._done: deque = deque()
+        self._thread = threading.Thread(target=self._run, name="health-analysis",
+                                        daemon=True)
+        self._thread.start()
+
+    def submit(self, entry: StayHealth, job: WindowJob, t_ns: int) -> bool:
+        """Queue a window cut by the sample logged at ``t_ns``; False (and counted on the
+        stay) if the queue is full."""
+        try:
+            self._jobs.put_nowait((entry, job, t_ns))
+        except self._full:
+            entry.dropped += 1
+            return False
+        return True
+
+    def take(self) -> list[tuple[StayHealth, HealthResult | None, int, str]]:
+        """The results so far, oldest first: (stay, result or None, t_ns, why it failed)."""
+        out = []
+        while self._done:
+            out.append(self._done.popleft())
+        return out
+
+    def _run(self) -> None:
+        while (item := self._jobs.get()) is not None:
+            entry, job, t_ns = item
+            try:
+                self._done.append((entry, self._health.analyse(entry, job), t_ns, ""))
+            except Exception as exc:  # noqa: BLE001 - a bug must not stop the other stays
+                self._done.append((entry, None, t_ns, f"{type(exc).__name__}: {exc}"))
+            self._notify()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Let the window in analysis finish, drop the waiting ones, end the thread."""
+        while True:
+            try:
+                self._jobs.put_nowait(None)
+                break
+            except self._full:
+                try:
+                    self._jobs.get_nowait()
+                except Exception:  # noqa: BLE001 - queue.Empty: the worker took it
+                    pass
+        self._thread.join(timeout=timeout)
