@@ -467,7 +467,7 @@ class GallopMonitorNode(Node):
         self._transport[RECEIVED_IMU] += 1
         t_ns = self._now_ns()
         if self._sim_time and t_ns <= 0:
-            self.monitor.reject(t_ns, "no_clock")
+            entry.no_clock += 1  # no time to log it at: /clock missing
             return
         if self._recorder is not None:
             self._recorder.record_input(self._imu_topics[entry.name], IMU_TYPE, data, t_ns)

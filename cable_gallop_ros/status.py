@@ -181,6 +181,7 @@ def vibration_status(entry: StayHealth, node_label: str) -> Status:
         out.summary(int(entry.level), entry.reason)
     troubles = [f"{n} {what}" for n, what in (
         (stats.rejected_total, "samples rejected"), (entry.malformed, "payloads malformed"),
+        (entry.no_clock, "samples before /clock"),
         (sum(stats.windows_rejected.values()), "windows withheld"),
         (entry.dropped, "windows dropped (analysis queue full)")) if n]
     if troubles:
@@ -191,6 +192,7 @@ def vibration_status(entry: StayHealth, node_label: str) -> Status:
     for reason, count in stats.rejected.items():
         out.add(f"rejected {reason}", str(count))
     out.add("malformed payloads", str(entry.malformed))
+    out.add("rejected no_clock", str(entry.no_clock))
     out.add("gaps", str(stats.gaps))
     out.add("missing bins", str(stats.missing_bins))
     out.add("windows analysed", str(stats.windows))

@@ -142,6 +142,7 @@ class StayHealth:
         worst: the worst level of any window so far (NOT_ASSESSED before the first).
         last: the latest window's result and the log time [ns] of the sample that cut it.
         malformed: Imu payloads that could not be decoded.
+        no_clock: messages that came while the node's sim-time clock still read 0.
         dropped: windows cut but not analysed (the node's analysis queue was full).
     """
 
@@ -154,6 +155,7 @@ class StayHealth:
     worst: Level = Level.NOT_ASSESSED
     last: tuple[HealthResult, int] | None = None
     malformed: int = 0
+    no_clock: int = 0
     dropped: int = 0
 
     @property
