@@ -77,6 +77,11 @@ EAGER_STAYS = 50
 TOPIC_SLICE = 0.02
 TOPIC_TICK = 0.025
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
+#: Per-stay topics are published this many stays at a time, each slice one executor
+#: callback (about 7 x 9 us per stay): a due update of 1000 stays (7000 publishes, about
+#: 60 ms) would otherwise hold every wind pair behind it. The fleet message, alerts and
+#: /diagnostics go out at once; the slices follow between the input callbacks.
+STAYS_PER_SLICE = 16
 # The input transport counters. Sequence gaps count every sample a publisher sent that
 # never reached the monitor (dropped on the way or by the input queue when full); the
 # middleware's own loss reports overlap them and are shown for diagnosis only.
@@ -269,6 +274,10 @@ class GallopMonitorNode(Node):
         # Per stay, in monitoring order: its topic -> publisher, None until created.
         self._stay_publishers: list[dict | None] = [None] * len(stays)
         self._created = 0
+        # The update whose per-stay values are being published, and the next stay's index.
+        self._pending: Update | None = None
+        self._next_stay = 0
+        self._publish_guard = self.create_guard_condition(self._publish_slice)
         while self._created < min(EAGER_STAYS, len(stays)):
             self._create_stay_topics()
         if self._created < len(stays):
@@ -486,13 +495,32 @@ class GallopMonitorNode(Node):
     def publish_update(self, update: Update) -> None:
         # The fleet message first: one message, at once, however many stays follow.
         self._fleet.publish(fleet_message(update, self._names))
-        for result, publishers in zip(update.stays, self._stay_publishers):
-            if publishers is None:
-                break  # this stay's topics (and those after) are not created yet
-            for topic, value in published_values(result):
-                publishers[topic].publish(encode_float64(value))
+        # A newer update replaces one still being published: the stays not reached yet
+        # get the newer values (under overload every stay still gets its turn).
+        if self._pending is None:
+            self._next_stay = 0
+            self._publish_guard.trigger()
+        self._pending = update
         if self._recorder is not None:
             self._recorder.record_update(update)
+
+    def _publish_slice(self) -> None:
+        """Publish the per-stay topics of the next STAYS_PER_SLICE stays of the pending
+        update; trigger the next slice until every stay with topics is done."""
+        update = self._pending
+        if update is None:
+            return
+        start = self._next_stay
+        end = min(start + STAYS_PER_SLICE, len(update.stays), self._created)
+        for index in range(start, end):
+            publishers = self._stay_publishers[index]
+            for topic, value in published_values(update.stays[index]):
+                publishers[topic].publish(encode_float64(value))
+        if end < min(len(update.stays), self._created):
+            self._next_stay = end
+            self._publish_guard.trigger()
+        else:
+            self._pending = None
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
         # One log call per severity, a line per change: rclpy spends about 0.3 ms per call
