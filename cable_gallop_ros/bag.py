@@ -28,11 +28,12 @@ import re
 import struct
 import time
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import yaml
 
 from . import __version__
@@ -48,6 +49,10 @@ MESSAGE_DEFINITIONS = {
     "std_msgs/msg/Float64": "float64 data\n",
     "std_msgs/msg/Float32": "float32 data\n",
     "std_msgs/msg/String": "string data\n",
+    "std_msgs/msg/Float64MultiArray": "MultiArrayLayout layout\nfloat64[] data\n"
+    + _SEPARATOR + "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\n"
+    "uint32 data_offset\n" + _SEPARATOR + "MSG: std_msgs/MultiArrayDimension\n"
+    "string label\nuint32 size\nuint32 stride\n",
     "rosgraph_msgs/msg/Clock": "builtin_interfaces/Time clock\n" + _SEPARATOR
     + "MSG: builtin_interfaces/Time\n" + _TIME,
     # rosbag2's order: the types used, sorted, each followed by the ones it uses.
@@ -59,7 +64,17 @@ MESSAGE_DEFINITIONS = {
     + "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value\n" + _SEPARATOR
     + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + _SEPARATOR
     + "MSG: builtin_interfaces/Time\n" + _TIME,
+    # An accelerometer's readings (cable health from vibration); the same layout.
+    "sensor_msgs/msg/Imu": "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\n"
+    "float64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\n"
+    "float64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\n"
+    "float64[9] linear_acceleration_covariance\n" + _SEPARATOR
+    + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
+    + _SEPARATOR + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + _SEPARATOR + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    + _SEPARATOR + "MSG: builtin_interfaces/Time\n" + _TIME,
 }
+IMU_TYPE = "sensor_msgs/msg/Imu"
 
 # rmw's "infinite" duration as rosbag2 writes it in offered_qos_profiles.
 INFINITE_DURATION = {"sec": 2147483647, "nsec": 4294967295}
@@ -150,12 +165,44 @@ class _CdrWriter:
 
     def string(self, text: str) -> None:
         raw = text.encode("utf-8") + b"\x00"
-        self.uint32(len(raw))
+        pad = -self.size % 4  # the length's alignment, inline: /diagnostics has thousands
+        self.parts.append(b"\x00" * pad + struct.pack("<I", len(raw)) + raw)
+        self.size += pad + 4 + len(raw)
+
+    def float64_sequence(self, values) -> None:
+        data = np.ascontiguousarray(values, dtype="<f8").tobytes()
+        self.uint32(len(data) // 8)
+        self._align(8)
+        self.parts.append(data)
+        self.size += len(data)
+
+    def float64s(self, values) -> None:
+        raw = struct.pack(f"<{len(values)}d", *values)
+        self._align(8)
         self.parts.append(raw)
         self.size += len(raw)
 
     def data(self) -> bytes:
         return b"".join(self.parts)
+
+
+def encode_float64_multi_array(dimensions: Sequence[tuple[str, int, int]],
+                               values: Sequence[float] | np.ndarray) -> bytes:
+    """CDR (little endian) of std_msgs/msg/Float64MultiArray (data_offset 0).
+
+    Args:
+        dimensions: (label, size, stride) of each MultiArrayDimension.
+        values: the data, any sequence of floats.
+    """
+    out = _CdrWriter()
+    out.uint32(len(dimensions))
+    for label, size, stride in dimensions:
+        out.string(label)
+        out.uint32(size)
+        out.uint32(stride)
+    out.uint32(0)
+    out.float64_sequence(values)
+    return out.data()
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:
@@ -183,6 +230,88 @@ def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:
             out.string(key)
             out.string(value)
     return out.data()
+
+
+def _stamp(stamp_ns: int) -> tuple[int, int]:
+    """builtin_interfaces/Time (sec, nanosec) of a time [ns]."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    if not -(2**31) <= sec < 2**31:
+        raise BagError(f"stamp {stamp_ns} ns does not fit builtin_interfaces/Time")
+    return sec, nanosec
+
+
+# Orientation and angular rate "not provided" (REP 145): covariance element 0 is -1.
+_NOT_PROVIDED = (-1.0,) + (0.0,) * 8
+_IMU_DOUBLES = 37  # orientation 4 + 9, angular velocity 3 + 9, acceleration 3 + 9
+
+
+class ImuReading(NamedTuple):
+    """The fields of a sensor_msgs/msg/Imu that an accelerometer fills.
+
+    Attributes:
+        stamp_ns: header stamp [ns since the epoch] (the sample time).
+        frame_id: the sensor's frame.
+        acceleration: linear_acceleration (x, y, z) [m/s^2] in the sensor frame.
+        acceleration_covariance: linear_acceleration_covariance, row major [(m/s^2)^2].
+    """
+
+    stamp_ns: int
+    frame_id: str
+    acceleration: tuple[float, float, float]
+    acceleration_covariance: tuple[float, ...]
+
+
+def encode_imu(stamp_ns: int, frame_id: str, acceleration, acceleration_variance) -> bytes:
+    """CDR (little endian) of an accelerometer-only sensor_msgs/msg/Imu: orientation
+    (0, 0, 0, 1) and angular velocity zero, both marked "not provided".
+
+    Args:
+        stamp_ns: sample time [ns since the epoch].
+        frame_id: sensor frame.
+        acceleration: (x, y, z) [m/s^2] in the sensor frame.
+        acceleration_variance: per-axis noise variance [(m/s^2)^2] (the diagonal of the
+            covariance): one number for all axes, or three.
+    """
+    try:
+        variance = [float(v) for v in acceleration_variance]
+    except TypeError:  # one number for the three axes
+        variance = [float(acceleration_variance)] * 3
+    if len(variance) != 3:
+        raise BagError("acceleration variance: give one number or three")
+    covariance = [variance[0], 0.0, 0.0, 0.0, variance[1], 0.0, 0.0, 0.0, variance[2]]
+    out = _CdrWriter()
+    sec, nanosec = _stamp(stamp_ns)
+    out.int32(sec)
+    out.uint32(nanosec)
+    out.string(frame_id)
+    out.float64s((0.0, 0.0, 0.0, 1.0, *_NOT_PROVIDED, 0.0, 0.0, 0.0, *_NOT_PROVIDED,
+                  *(float(a) for a in acceleration), *covariance))
+    return out.data()
+
+
+def decode_imu(data: bytes) -> ImuReading:
+    """The accelerometer fields of a CDR sensor_msgs/msg/Imu (either byte order).
+
+    Raises:
+        BagError: on a short, truncated or malformed payload.
+    """
+    data = bytes(data)
+    if len(data) < 16:
+        raise BagError(f"Imu payload of {len(data)} bytes is too short")
+    if data[:4] not in (_CDR_LE, _CDR_BE):
+        raise BagError(f"Imu payload has an unknown CDR header {data[:4].hex()}")
+    order = "<" if data[:4] == _CDR_LE else ">"
+    sec, nanosec, length = struct.unpack_from(order + "iII", data, 4)
+    end = 16 + length
+    if length < 1 or end > len(data) or data[end - 1] != 0:
+        raise BagError("Imu payload has a malformed frame_id")
+    start = 4 + (-(-(end - 4) // 8)) * 8  # the doubles are 8-aligned after the header
+    if start + 8 * _IMU_DOUBLES > len(data):
+        raise BagError(f"Imu payload of {len(data)} bytes is truncated")
+    values = struct.unpack_from(f"{order}{_IMU_DOUBLES}d", data, start)
+    return ImuReading(sec * 1_000_000_000 + nanosec,
+                      data[16:end - 1].decode("utf-8", errors="replace"),
+                      tuple(values[25:28]), tuple(values[28:37]))
 
 
 def decode_scalar(data: bytes, type_name: str) -> float:
@@ -323,6 +452,16 @@ class BagWriter:
         self._writer.flush()  # closes the chunk in progress and writes what is buffered
         os.fsync(self._stream.fileno())
         self._pending_since = None
+
+    def still_at_path(self) -> bool:
+        """Whether the file written is still the one at :attr:`path` (not deleted, moved
+        away or replaced: writing on would fill a file nobody can find)."""
+        try:
+            here = os.stat(self.path)
+        except OSError:
+            return False
+        written = os.fstat(self._stream.fileno())
+        return (here.st_dev, here.st_ino) == (written.st_dev, written.st_ino)
 
     def close(self) -> None:
         """Finish the file: last chunk, indexes, summary, footer."""
@@ -469,14 +608,20 @@ def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
     As rosbag2 plays: reliable only if every recorded publisher offered reliable,
     transient local only if every one offered it (1 = reliable / transient local,
     2 = best effort / volatile); {} when no profiles were recorded.
+
+    Raises:
+        BagError: the recorded profiles cannot be read.
     """
     try:
         profiles = load_yaml(metadata.get("offered_qos_profiles", ""), "offered_qos_profiles"
                              ) or []
         reliability = {int(p["reliability"]) for p in profiles}
         durability = {int(p["durability"]) for p in profiles}
-    except (FileInputError, LookupError, TypeError, ValueError, OverflowError):
-        return {}  # OverflowError: a policy of .inf
+    except FileInputError as exc:
+        raise BagError(str(exc)) from None
+    except (LookupError, TypeError, ValueError, OverflowError):  # Overflow: a policy of .inf
+        raise BagError("offered_qos_profiles is not a list of profiles with reliability "
+                       "and durability") from None
     if not profiles:
         return {}
     return {"reliability": 1 if reliability == {1} else 2,
@@ -531,6 +676,8 @@ class ReadReport:
         files: the MCAP files read, in order.
         mismatches: where a file's data disagree with its summary's counts (damage that
             left the framing intact, e.g. a record's opcode).
+        unreadable_qos: topic -> why its recorded offered QoS cannot be read (played
+            with the default QoS).
     """
 
     messages: int = 0
@@ -549,6 +696,7 @@ class ReadReport:
     channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
     mismatches: list[str] = field(default_factory=list)
+    unreadable_qos: dict[str, str] = field(default_factory=dict)
 
     def losses(self) -> list[str]:
         """Sentences describing every loss or irregularity (empty if none)."""
@@ -565,12 +713,21 @@ class ReadReport:
             out.append(f"{self.non_monotonic} messages have a log time earlier than the "
                        "message before them")
         out.extend(self.mismatches)
+        for topic, reason in self.unreadable_qos.items():
+            out.append(f"recorded QoS of {topic} unreadable ({reason}); the default QoS "
+                       "applies when it is played")
         return out
 
     def _channel_seen(self, topic: str, type_name: str, metadata: dict[str, str]) -> None:
         self.topics[topic] = type_name
         self.channel_metadata.setdefault(topic, dict(metadata))
-        self.qos.setdefault(topic, offered_qos(metadata))
+        if topic in self.qos:
+            return
+        try:
+            self.qos[topic] = offered_qos(metadata)
+        except BagError as exc:
+            self.qos[topic] = {}
+            self.unreadable_qos[topic] = str(exc)
 
 
 def _natural_key(path: Path) -> list:

@@ -40,7 +40,10 @@ _SHORT.maxstring, _SHORT.maxlong, _SHORT.maxother = 60, 40, 60
 def shown(value) -> str:
     """``repr(value)`` cut to a few dozen characters, for error messages: a value from a
     file may be a string of megabytes or an alias bomb, and a message is one short line."""
-    return _SHORT.repr(value)
+    try:
+        return _SHORT.repr(value)
+    except ValueError:  # an int past Python's digit limit for conversion to text
+        return "an integer of thousands of digits"
 
 
 def _short_path(path: Path) -> str:

@@ -5,8 +5,12 @@ QoS) and publishes, per stay under the node's namespace:
 
     <stay>/margin, utilization, critical_speed, least_margin, alpha, beta,
     damping_ratio                         std_msgs/Float64 (SI; angles in rad)
+    fleet                                 std_msgs/Float64MultiArray (every stay, labelled)
     /diagnostics                          diagnostic_msgs/DiagnosticArray
     alerts                                std_msgs/String (JSON), reliable + transient local
+
+The stay values go out at ``output_rate``; the messages are published as the CDR the
+recorder writes (:mod:`recording`), so a recording holds the published bytes.
 
 Every decision (averages, margins, levels, what to publish and when, the status
 texts) is made in the ROS-free core; this module adapts messages, parameters and
@@ -18,11 +22,11 @@ in the post-set callback. Nothing in the package imports this module.
 from __future__ import annotations
 
 import difflib
+import gc
 import sys
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -32,15 +36,16 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidTopicNameException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from std_msgs.msg import Float32, Float64, String
+from std_msgs.msg import Float32, Float64, Float64MultiArray, String
 
 from . import parameters
-from .bag import BagError, decode_scalar
+from .bag import BagError, decode_scalar, encode_diagnostic_array, encode_float64
 from .errors import UserError
 from .monitor import (
+    FLEET_TOPIC,
     OUTPUT_TOPICS,
     LevelChange,
     MonitorSettings,
@@ -49,7 +54,8 @@ from .monitor import (
     published_values,
 )
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
-from .recording import DIAGNOSTICS_TOPIC
+from .recording import DIAGNOSTICS_TOPIC, fleet_message
+from .ros_process import ros_process
 from .session import MonitorSession
 from .status import (
     Status,
@@ -59,9 +65,27 @@ from .status import (
     recorder_status,
     transport_status,
 )
-from .stays import load_stays
+from .stays import check_stay_names, load_stays
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
+#: The topics of this many stays exist when the node reports ready; the others' are
+#: created after, a slice of TOPIC_SLICE seconds every TOPIC_TICK seconds (steady
+#: clock). A publisher costs more the more the process has (the graph announces each new
+#: one with the list of all), so 7 x 1000 of them take seconds, which the monitoring,
+#: the alerts, /diagnostics and the fleet message need not wait for.
+EAGER_STAYS = 50
+TOPIC_SLICE = 0.02
+TOPIC_TICK = 0.025
+STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
+# The input transport counters. Sequence gaps count every sample a publisher sent that
+# never reached the monitor (dropped on the way or by the input queue when full); the
+# middleware's own loss reports overlap them and are shown for diagnosis only.
+RECEIVED_SPEED, RECEIVED_DIRECTION = "received speed messages", "received direction messages"
+LOST_GAPS = "lost (sequence gaps)"
+LOST_REPORTED = "lost as reported by the middleware"
+WRONG_TYPE = "publishers of another type"  # now, from the ROS graph
+TRANSPORT_COUNTERS = (RECEIVED_SPEED, RECEIVED_DIRECTION, LOST_GAPS, LOST_REPORTED,
+                      "incompatible QoS", WRONG_TYPE)
 # Parameters rclpy declares itself, or that are not ours to check.
 _FOREIGN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
@@ -96,10 +120,12 @@ class GallopMonitorNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._check_overrides()
         values = {spec.name: self._declare(spec.name, spec) for spec in parameters.SCHEMA}
+        # Checked before their parameters are declared: a repeated name would be
+        # declared twice, an invalid token would make an invalid parameter name.
         stays_values = {
             stay: {spec.name: self._declare(f"stays.{stay}.{spec.name}", spec)
                    for spec in parameters.STAY_SCHEMA}
-            for stay in values["stay_names"] if stay}
+            for stay in check_stay_names(values["stay_names"])}
         self._params = NodeParameters(parameters.check(values), stays_values)
         stays = load_stays(self._params, log=self.get_logger().info)
         settings = MonitorSettings.from_parameters(self._params.values)
@@ -113,7 +139,7 @@ class GallopMonitorNode(Node):
         if p["record_path"]:
             self._start_recording(p, stays)
         self.session = MonitorSession(WindMonitor(stays, settings), self, label,
-                                      p["hardware_id"])
+                                      p["hardware_id"], p["output_rate"])
         self._create_outputs(stays)
         self._create_inputs(p)
         self.add_on_set_parameters_callback(self._validate_change)
@@ -182,20 +208,27 @@ class GallopMonitorNode(Node):
     def _declare(self, name: str, spec: Parameter):
         """Declare ``name`` and return its value, checked by the schema.
 
-        The value is first read under a descriptor without range or read-only flag, so
-        the schema (not rclpy) words a refusal with the user's own value; the full
-        descriptor, ranges included for ``ros2 param describe``, is declared after.
+        The value given at start (the override, else the default) is checked before the
+        parameter is declared with its full descriptor, ranges included for ``ros2 param
+        describe``: the schema, not rclpy, words a refusal with the user's own value, and
+        each parameter is declared once (a fleet of stays has thousands).
         """
-        probe = ParameterDescriptor(name=name, dynamic_typing=True)
-        value = self.declare_parameter(name, spec.default, probe).value
+        override = self._parameter_overrides.get(name)
+        value = spec.default if override is None else override.value
         problem = spec.problem(value, name)
         if problem:
             raise ParameterError(problem)
-        self.undeclare_parameter(name)
         self.declare_parameter(name, spec.default, _descriptor(name, spec))
         return spec.coerce(value)
 
     def _validate_change(self, changed) -> SetParametersResult:
+        for item in changed:
+            if (item.name == "use_sim_time" and item.value is True and not self._sim_time
+                    and self.count_publishers("/clock") == 0):
+                # Accepted, the ROS clock would stop at 0 and every sample be rejected.
+                return SetParametersResult(successful=False, reason=(
+                    "use_sim_time:=true refused: nothing publishes /clock (start the clock "
+                    "source first, e.g. `cable-gallop play --clock`)"))
         ours = {p.name: p.value for p in changed if p.name in parameters.BY_NAME}
         if not ours:
             return SetParametersResult(successful=True)
@@ -206,6 +239,10 @@ class GallopMonitorNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_change(self, changed) -> None:
+        for item in changed:
+            if item.name == "use_sim_time" and isinstance(item.value, bool):
+                self._sim_time = item.value
+                self._clock_seen = (time.monotonic(), self._now_ns())
         ours = {p.name: p.value for p in changed if p.name in parameters.BY_NAME}
         if not ours:
             return
@@ -219,18 +256,43 @@ class GallopMonitorNode(Node):
         # No QoS-event handlers on the outputs: each handler is a waitable the executor
         # re-adds to its wait set on every spin, which with hundreds of stays costs more
         # than the monitoring itself.
-        quiet = PublisherEventCallbacks(use_default_callbacks=False)
-        self._stay_publishers = {
-            stay.name: {topic: self.create_publisher(Float64, f"{stay.name}/{topic}", 10,
-                                                     event_callbacks=quiet)
-                        for topic in OUTPUT_TOPICS}
-            for stay in stays}
+        self._quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._names = tuple(stay.name for stay in stays)
+        self._fleet = self.create_publisher(Float64MultiArray, FLEET_TOPIC, 10,
+                                            event_callbacks=self._quiet)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10,
-                                                  event_callbacks=quiet)
+                                                  event_callbacks=self._quiet)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._alerts = self.create_publisher(String, "alerts", latched, event_callbacks=quiet)
-        self._float = Float64()
+        self._alerts = self.create_publisher(String, "alerts", latched,
+                                             event_callbacks=self._quiet)
+        # Per stay, in monitoring order: its topic -> publisher, None until created.
+        self._stay_publishers: list[dict | None] = [None] * len(stays)
+        self._created = 0
+        while self._created < min(EAGER_STAYS, len(stays)):
+            self._create_stay_topics()
+        if self._created < len(stays):
+            steady = Clock(clock_type=ClockType.STEADY_TIME)  # runs without /clock too
+            self._topic_timer = self.create_timer(TOPIC_TICK, self._create_topic_slice,
+                                                  clock=steady)
+
+    def _create_stay_topics(self) -> None:
+        """The per-stay publishers of the next stay without them."""
+        name = self._names[self._created]
+        self._stay_publishers[self._created] = {
+            topic: self.create_publisher(Float64, f"{name}/{topic}", 10,
+                                         event_callbacks=self._quiet)
+            for topic in OUTPUT_TOPICS}
+        self._created += 1
+
+    def _create_topic_slice(self) -> None:
+        """Create stay topics for TOPIC_SLICE seconds; stop the timer when all exist."""
+        end = time.monotonic() + TOPIC_SLICE
+        while self._created < len(self._names) and time.monotonic() < end:
+            self._create_stay_topics()
+        if self._created == len(self._names):
+            self.destroy_timer(self._topic_timer)
+            self.get_logger().info(f"topics of all {self._created} stays created")
 
     def _create_inputs(self, p: dict) -> None:
         # Sensor-data QoS (best effort, volatile) with a deeper history than its default
@@ -243,22 +305,26 @@ class GallopMonitorNode(Node):
         msg_type = INPUT_TYPES[p["input_type"]]
         # Inputs keep their QoS-event handlers: a sensor publishing with incompatible QoS
         # or type, or samples lost by the middleware, are integration faults to count.
-        self._transport = dict.fromkeys(
-            ("lost in transport (middleware)", "lost in the input queue (sequence gaps)",
-             "incompatible QoS", "incompatible type"), 0)
+        self._transport = dict.fromkeys(TRANSPORT_COUNTERS, 0)
         self._last_loss_ns = None
         self._sequence: dict[str, int] = {}
-        events = SubscriptionEventCallbacks(
-            incompatible_qos=self._incompatible_input_qos,
-            incompatible_type=self._incompatible_input_type,
-            message_lost=self._input_lost, use_default_callbacks=False)
+        self._input_publishers = {"speed": 0, "direction": 0}
+        self._wrong_types: set[tuple[str, str, str, str]] = set()
+
+        def events(role: str) -> SubscriptionEventCallbacks:
+            return SubscriptionEventCallbacks(
+                incompatible_qos=self._incompatible_input_qos,
+                message_lost=self._input_lost,
+                matched=lambda event: self._input_matched(role, event),
+                use_default_callbacks=False)
+
         try:
             self._speed_sub = self.create_subscription(
-                msg_type, p["speed_topic"], self._on_speed, qos, event_callbacks=events,
-                raw=True)
+                msg_type, p["speed_topic"], self._on_speed, qos,
+                event_callbacks=events("speed"), raw=True)
             self._direction_sub = self.create_subscription(
                 msg_type, p["direction_topic"], self._on_direction, qos,
-                event_callbacks=events, raw=True)
+                event_callbacks=events("direction"), raw=True)
         except (InvalidTopicNameException, ValueError) as exc:
             raise ParameterError(f"speed_topic or direction_topic is not a valid topic name: "
                                  f"{str(exc).splitlines()[0]}") from None
@@ -271,14 +337,30 @@ class GallopMonitorNode(Node):
             "a wind publisher offers QoS incompatible with the monitor's best-effort inputs "
             f"(policy {event.last_policy_kind}); its messages are not received")
 
-    def _incompatible_input_type(self, event) -> None:
-        self._transport["incompatible type"] += event.total_count_change
-        self.get_logger().warning(
-            f"a wind publisher sends another message type than input_type "
-            f"{self._input_type}; its messages are not received")
+    def _check_input_types(self) -> None:
+        """Count the wind publishers of another type than input_type, from the ROS graph
+        (not every middleware reports an incompatible-type event); warn once for each."""
+        wrong = set()
+        for topic in (self._speed_topic, self._direction_topic):
+            for info in self.get_publishers_info_by_topic(topic):
+                if info.topic_type != self._input_type:
+                    wrong.add((topic, info.node_namespace, info.node_name, info.topic_type))
+        for topic, namespace, name, kind in sorted(wrong - self._wrong_types):
+            self.get_logger().warning(
+                f"{namespace.rstrip('/')}/{name} publishes {kind} on {topic}: another message "
+                f"type than input_type {self._input_type}; its messages are not received")
+        self._wrong_types = wrong
+        self._transport[WRONG_TYPE] = len(wrong)
+
+    def _input_matched(self, role: str, event) -> None:
+        # Sequence numbers are per publisher and messages do not say whose they are:
+        # gaps are counted only while one publisher feeds the topic.
+        if event.current_count != self._input_publishers[role]:
+            self._input_publishers[role] = event.current_count
+            self._sequence.pop(role, None)
 
     def _input_lost(self, event) -> None:
-        self._transport["lost in transport (middleware)"] += event.total_count_change
+        self._transport[LOST_REPORTED] += event.total_count_change
         self._last_loss_ns = time.monotonic_ns()
 
     def destroy_node(self) -> None:
@@ -303,26 +385,34 @@ class GallopMonitorNode(Node):
             self.monitor.reject(t_ns, "malformed")
             return None
 
-    def _count_gap(self, topic: str, info: dict) -> None:
-        """Samples the input queue dropped (history overflow), from the publisher's
-        sequence numbers: exact for one publisher per topic; a number that does not rise
-        (a second publisher, a restart) starts afresh rather than guessing."""
+    def _count_gap(self, role: str, info: dict) -> None:
+        """Samples lost between the publisher and the monitor (on the way, or dropped by
+        the full input queue), from the publisher's sequence numbers. Counted while the
+        topic has one publisher; a number that does not rise (a restarted publisher)
+        starts afresh rather than guessing."""
         number = info.get("publication_sequence_number")
         if number is None:
             return
-        last = self._sequence.get(topic)
+        if self._input_publishers[role] == 0:  # data came before the matched event
+            subscription = self._speed_sub if role == "speed" else self._direction_sub
+            self._input_publishers[role] = subscription.get_publisher_count()
+        if self._input_publishers[role] != 1:
+            return
+        last = self._sequence.get(role)
         if last is not None and number > last + 1:
-            self._transport["lost in the input queue (sequence gaps)"] += number - last - 1
+            self._transport[LOST_GAPS] += number - last - 1
             self._last_loss_ns = time.monotonic_ns()
-        self._sequence[topic] = number
+        self._sequence[role] = number
 
     def _handle(self, topic: str, data: bytes, info: dict) -> None:
-        self._count_gap(topic, info)
+        role = "speed" if topic == self._speed_topic else "direction"
+        self._count_gap(role, info)
+        self._transport[RECEIVED_SPEED if role == "speed" else RECEIVED_DIRECTION] += 1
         t_ns = self._now_ns()
         value = self._decode(topic, data, t_ns)
         if value is None:
             return
-        if topic == self._speed_topic:
+        if role == "speed":
             self.session.on_speed(t_ns, value)
         else:
             self.session.on_direction(t_ns, value)
@@ -359,6 +449,7 @@ class GallopMonitorNode(Node):
 
     def _on_steady_timer(self) -> None:
         """The node's own statuses (transport, recorder, clock), on the steady clock."""
+        self._check_input_types()
         statuses = [transport_status(
             self._label, self.session.hardware_id, self._transport,
             self._last_loss_ns is not None
@@ -386,76 +477,80 @@ class GallopMonitorNode(Node):
                     self.get_logger().warning(
                         f"use_sim_time is true but /clock has not advanced for "
                         f"{stalled:.0f} s", throttle_duration_sec=30.0)
-            statuses.append(clock_status(self._label, stalled))
-        self._diagnostics.publish(self._diagnostic_array(statuses, self._now_ns()))
+            statuses.append(clock_status(self._label, stalled,
+                                         self.monitor.stats.rejected["no_clock"]))
+        self._diagnostics.publish(encode_diagnostic_array(self._now_ns(), statuses))
 
     # -- outputs (the session's Outputs) --------------------------------------
 
     def publish_update(self, update: Update) -> None:
-        out = self._float
-        for result in update.stays:
-            publishers = self._stay_publishers[result.name]
+        # The fleet message first: one message, at once, however many stays follow.
+        self._fleet.publish(fleet_message(update, self._names))
+        for result, publishers in zip(update.stays, self._stay_publishers):
+            if publishers is None:
+                break  # this stay's topics (and those after) are not created yet
             for topic, value in published_values(result):
-                out.data = value
-                publishers[topic].publish(out)
+                publishers[topic].publish(encode_float64(value))
         if self._recorder is not None:
             self._recorder.record_update(update)
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
-        log = self.get_logger()
+        # One log call per severity, a line per change: rclpy spends about 0.3 ms per call
+        # (it inspects the caller's frame), and a fleet coming back from STALE changes
+        # every stay at once.
+        lines: dict[str, list[str]] = {}
         for change in changes:
-            # One call site per severity: rclpy refuses a site whose severity changes.
-            severity, line = log_severity(change), change_text(change)
-            if severity == "error":
-                log.error(line)
-            elif severity == "warning":
-                log.warning(line)
-            else:
-                log.info(line)
+            lines.setdefault(log_severity(change), []).append(change_text(change))
+        log = self.get_logger()
+        # One call site per severity: rclpy refuses a site whose severity changes.
+        if "error" in lines:
+            log.error("\n".join(lines["error"]))
+        if "warning" in lines:
+            log.warning("\n".join(lines["warning"]))
+        if "info" in lines:
+            log.info("\n".join(lines["info"]))
         self._alerts.publish(String(data=text))
         if self._recorder is not None:
             self._recorder.record_alert(text, t_ns)
 
-    @staticmethod
-    def _diagnostic_array(array: list[Status], t_ns: int) -> DiagnosticArray:
-        msg = DiagnosticArray()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        msg.status = [
-            DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message,
-                             hardware_id=s.hardware_id,
-                             values=[KeyValue(key=k, value=v) for k, v in s.values])
-            for s in array]
-        return msg
-
     def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
-        self._diagnostics.publish(self._diagnostic_array(array, t_ns))
+        # As CDR: building thousands of KeyValue objects per array would cost more.
+        self._diagnostics.publish(encode_diagnostic_array(t_ns, array))
         if self._recorder is not None:
             self._recorder.record_diagnostics(array, t_ns)
             self._recorder.flush_if_due()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``gallop_monitor`` (``ros2 run cable_gallop_ros gallop_monitor``)."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - rcl refuses bad --ros-args (e.g. a bad file)
-        print(f"{NODE_NAME}: error: cannot start: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
+    """Entry point of ``gallop_monitor`` (``ros2 run cable_gallop_ros gallop_monitor``).
+
+    Exit status 0 after SIGINT or SIGTERM (the recording closed), 2 for a user error
+    (one line on stderr).
+    """
     node = None
-    status = 0
     try:
-        node = GallopMonitorNode()
-        rclpy.spin(node)
+        with ros_process(sys.argv if args is None else args) as stop:
+            node = GallopMonitorNode()
+            # What start-up built (models, tables, publishers) lives as long as the node:
+            # kept out of the collector's scans, which would otherwise walk it all the time.
+            gc.freeze()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                while not stop():
+                    executor.spin_once(timeout_sec=STOP_POLL)
+            except ExternalShutdownException:
+                pass  # the context was shut down from elsewhere: end as after a signal
+            node.get_logger().info(f"stopping ({stop.signal_name or 'shutdown'})")
+            node.destroy_node()
+            node = None
     except UserError as exc:
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return 2
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return 0
 
 
 if __name__ == "__main__":

@@ -79,6 +79,8 @@ class Parameter:
         if self.kind is bool:
             return None if isinstance(value, bool) else f"{label} must be true or false"
         if self.kind is list:
+            if value is None:  # rcl reads an empty list `[]` as "not set"
+                return f"{label} is empty or not set: give a list of strings"
             if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
                 return f"{label} must be a list of strings, got {shown(value)}"
             if any("\x00" in v for v in value):
@@ -133,6 +135,9 @@ SCHEMA: tuple[Parameter, ...] = (
     _p("input_queue_depth", int, 50, "history of the best-effort inputs (the sensor-data "
        "default of 5 drops samples when the executor takes messages in batches)",
        low=1, high=10000, read_only=True, section="node"),
+    _p("output_rate", float, 2.0, "rate of the per-stay topics and the fleet message "
+       "(levels, alerts and /diagnostics react at once whatever it is); 0 = every wind "
+       "pair", "Hz", 0.0, 1000.0, read_only=True, section="node"),
     _p("diagnostics_period", float, 1.0, "/diagnostics period", "s", 0.05, 60.0,
        read_only=True, section="node"),
     _p("diagnostics_use_fqn", bool, False, "name statuses by the node's fully qualified "

@@ -94,10 +94,16 @@ def _stay_message(level: Level, result: StayResult | None) -> str:
 
 def stay_status(monitor: WindMonitor, stay: StaySpec, node_label: str) -> Status:
     """The status of one stay from the monitor's latest update."""
-    level = monitor.levels[stay.name]
     latest = monitor.latest
     result = None if latest is None else next(
         (r for r in latest.stays if r.name == stay.name), None)
+    return _stay_status(monitor, stay, result, node_label)
+
+
+def _stay_status(monitor: WindMonitor, stay: StaySpec, result: StayResult | None,
+                 node_label: str) -> Status:
+    level = monitor.levels[stay.name]
+    latest = monitor.latest
     out = _Builder()
     out.summary(diagnostic_level(level, monitor.settings.not_assessed_level),
                 _stay_message(level, result))
@@ -162,7 +168,10 @@ def anemometer_status(monitor: WindMonitor, now_ns: int, node_label: str,
 def statuses(monitor: WindMonitor, now_ns: int, node_label: str,
              hardware_id: str) -> list[Status]:
     """Every status of one /diagnostics message: each stay, then the anemometer."""
-    out = [stay_status(monitor, stay, node_label) for stay in monitor.stays]
+    # The latest update lists the stays in the monitor's order.
+    results = [None] * len(monitor.stays) if monitor.latest is None else monitor.latest.stays
+    out = [_stay_status(monitor, stay, result, node_label)
+           for stay, result in zip(monitor.stays, results)]
     out.append(anemometer_status(monitor, now_ns, node_label, hardware_id))
     return out
 
@@ -216,7 +225,7 @@ def transport_status(node_label: str, hardware_id: str, counters: dict[str, int]
     recent or a publisher is refused."""
     out = _Builder()
     out.summary(OK, "no losses")
-    refused = counters.get("incompatible QoS", 0) + counters.get("incompatible type", 0)
+    refused = counters.get("incompatible QoS", 0) + counters.get("publishers of another type", 0)
     if refused:
         out.merge_summary(WARN, "a wind publisher is refused (incompatible QoS or type)")
     if recent_loss:
@@ -237,13 +246,15 @@ def recorder_status(node_label: str, path: str, failure: str | None) -> Status:
     return out.status(status_name(node_label, "recorder"), path)
 
 
-def clock_status(node_label: str, stalled_s: float | None) -> Status:
+def clock_status(node_label: str, stalled_s: float | None, rejected: int) -> Status:
     """The node's sim-time clock: WARN while /clock does not advance (``stalled_s`` [s]
-    since it last did, or since start; None: running)."""
+    since it last did, or since start; None: running); ``rejected`` counts the wind
+    samples that came while the clock still read 0."""
     out = _Builder()
     if stalled_s is None:
         out.summary(OK, "sim time running")
     else:
         out.summary(WARN, f"use_sim_time is true but /clock has not advanced for "
                           f"{stalled_s:.0f} s: no wind can be judged")
+    out.add("rejected no_clock", str(rejected))
     return out.status(status_name(node_label, "clock"), "/clock")

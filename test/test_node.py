@@ -17,8 +17,9 @@ from pathlib import Path
 import pytest
 import ros_helpers as rh
 
+from cable_gallop_ros import model_file
 from cable_gallop_ros.margin import MarginEvaluator
-from cable_gallop_ros.monitor import REJECT_REASONS
+from cable_gallop_ros.monitor import FLEET_TOPIC, REJECT_REASONS, Level
 
 pytest.importorskip("rclpy")
 
@@ -185,12 +186,25 @@ def counters(diag: rh.DiagnosticsLog) -> dict[str, int]:
 
 
 def test_margin_topics_equal_cli_margin_for_constant_wind(shared, probe, cli_margin):
+    from std_msgs.msg import Float64MultiArray
+
+    fleet = probe.record(Float64MultiArray, f"{shared.namespace}/{FLEET_TOPIC}")
+    alerts = rh.record_alerts(probe, shared.namespace)
     got = measure(probe, shared, SPEED, DIRECTION, topics=(*FLOAT_TOPICS, "least_margin"))
     expected = expected_from_cli(cli_margin)
     for topic, value in expected.items():
         assert got[topic] == pytest.approx(value, abs=TOL, rel=0.0), topic
     # One constant direction: no spread, so the least margin is the margin.
     assert got["least_margin"] == pytest.approx(expected["margin"], abs=TOL, rel=0.0)
+    # The fleet message: one row, the stay's, with the same values and its level.
+    assert probe.spin_until(lambda: len(fleet) >= 3, 5.0)
+    dims = fleet[-1].layout.dim
+    assert (dims[0].label, dims[0].size) == (f"stay: {STAY}", 1)
+    row = dict(zip(dims[1].label.removeprefix("field: ").split(","), fleet[-1].data))
+    for topic, value in expected.items():
+        assert row[topic] == pytest.approx(value, abs=TOL, rel=0.0), topic
+    assert probe.spin_until(lambda: bool(alerts), 5.0)
+    assert row["level"] == int(Level[stay_level(alerts)])
 
 
 # ---------------------------------------------------------------------------
@@ -387,6 +401,16 @@ STARTUP_CASES = {
     "text_for_real": ("good", ("-p", "window:=abc")),
     "out_of_range": ("good", ("-p", "warn_utilization:=1.5")),
     "unknown_input_type": ("good", ("-p", "input_type:=Float16")),
+    # the start-up refusals of the failure catalogue (README): one line each, status 2
+    "params_file_missing": ("good", ("--params-file", "{tmp}/absent.params.yaml")),
+    "params_file_malformed": ("good", ("--params-file", "{tmp}/malformed.params.yaml")),
+    "bad_topic": ("good", ("-p", "speed_topic:=bad topic")),
+    "stay_name_digit": ("good", ("-p", "stay_names:=[2c]", "-p", "stays.2c.model_file:=x")),
+    "stay_name_space": ("good", ("-p", "stay_names:=[a b]")),
+    "stay_names_repeated": ("good", ("-p", f"stay_names:=[{STAY}, {STAY}]")),
+    "stay_names_empty": ("good", ("-p", "stay_names:=[]")),
+    "misspelt_parameter": ("good", ("-p", "warn_utilisation:=0.5")),
+    "huge_integer": ("good", ("-p", "input_queue_depth:=" + "7" * 5000)),
 }
 
 
@@ -406,6 +430,7 @@ def startup_runs(ros_env, model_path, tmp_path_factory) -> dict[str, StartupRun]
     files = {"missing": tmp / "absent.model.json", "garbage": garbage, "tampered": tampered,
              "good": model_path}
     params = rh.write_params(tmp / "params.yaml")
+    (tmp / "malformed.params.yaml").write_text("a: [\n", encoding="utf-8")
     env = dict(ros_env, RCUTILS_LOGGING_BUFFERED_STREAM="0")
     pending = list(STARTUP_CASES)
     active: dict[str, rh.NodeProcess] = {}
@@ -416,6 +441,7 @@ def startup_runs(ros_env, model_path, tmp_path_factory) -> dict[str, StartupRun]
             while pending and len(active) < STARTUP_PARALLEL:
                 label = pending.pop(0)
                 which, extra = STARTUP_CASES[label]
+                extra = tuple(item.replace("{tmp}", str(tmp)) for item in extra)
                 command = rh.node_command(params, f"/gm{os.getpid()}_{label}",
                                           {STAY: files[which]}, extra)
                 active[label] = rh.NodeProcess(command, env, tmp, label)
@@ -460,6 +486,24 @@ def test_bad_model_file_exits_nonzero_with_one_error_line(startup_runs, case, wo
 def test_integer_for_real_parameter_is_taken_as_that_number(startup_runs):
     run = startup_runs["integer_for_real"]  # window:=1 is 1.0 s, as a user means it
     assert run.returncode is None and "monitoring 1 stay(s)" in run.stderr, run.output
+
+
+@pytest.mark.parametrize("case, words", [
+    ("params_file_missing", ("parameters file not found", "absent.params.yaml")),
+    ("params_file_malformed", ("cannot start", "malformed.params.yaml")),
+    ("bad_topic", ("speed_topic or direction_topic is not a valid topic name",)),
+    ("stay_name_digit", ("stays.2c.model_file", "ROS name token")),
+    ("stay_name_space", ("'a b' is not a valid ROS name token",)),
+    ("stay_names_repeated", ("stay names must be unique", f"repeated: {STAY}")),
+    ("stay_names_empty", ("stay_names is empty",)),
+    ("misspelt_parameter", ("unknown parameter warn_utilisation",
+                            "did you mean warn_utilization?")),
+    ("huge_integer", ("input_queue_depth must be a whole number", "(5002 characters)")),
+])
+def test_start_up_refusals_are_one_line(startup_runs, case, words):
+    assert_one_error_line(startup_runs[case], *words)
+    assert startup_runs[case].returncode == 2
+    assert len(startup_runs[case].stderr) < 400  # a line, not a dump of the input
 
 
 def test_text_for_real_parameter_exits_with_one_error_line_naming_the_value(startup_runs):
@@ -569,8 +613,8 @@ def test_shutdown_on_signal_is_clean_and_prompt(ros_env, model_path, tmp_path, s
     finally:
         probe.close()
         returncode, seconds = node.process.stop(sig)
-    # rclpy (Jazzy) handles SIGINT and SIGTERM alike: it shuts the context down, spin
-    # returns by KeyboardInterrupt / ExternalShutdownException, and main() returns 0.
+    # SIGINT and SIGTERM are a stop request (ros_process): the executor loop ends within
+    # its poll, the node is destroyed and main() returns 0.
     assert returncode == 0, node.process.output()
     assert seconds < 5.0
     output = node.process.output()
@@ -646,6 +690,46 @@ def test_each_stay_uses_its_own_chord_bearing(two_stays, probe, loaded_model):
     assert probe.spin_until(lambda: bool(margin_b), 2.0)
     assert margin_b[-1] == pytest.approx(expected["stay_b"].margin, abs=TOL)
     assert alerts[-1]["levels"]["stay_a"] == alerts[-1]["levels"]["stay_b"]
+
+
+def test_a_fleet_gets_every_stays_topics_after_start_and_one_fleet_message(
+        ros_env, model_path, tmp_path, probe):
+    """More stays than get their topics before the node is ready: the others' topics are
+    created after, and then carry the stay's margin; the fleet message holds every stay
+    in order with that stay's bearing."""
+    from std_msgs.msg import Float64MultiArray
+
+    from cable_gallop_ros.node import EAGER_STAYS
+
+    count = EAGER_STAYS + 5
+    bearings = {f"s{k:03d}": float(7 * k % 360) for k in range(count - 1)}
+    bearings["last"] = 90.0  # the model's own: theta 45 deg, assessed, a margin
+    node = start_node(ros_env, tmp_path, "fleet", model_path,
+                      stays={name: {"chord_bearing_deg": b} for name, b in bearings.items()},
+                      window=0.0, stale_timeout=10.0)
+    try:
+        wait_up(node)
+        last = list(bearings)[-1]
+        fleet = probe.record(Float64MultiArray, f"{node.namespace}/{FLEET_TOPIC}")
+        got = measure(probe, node, SPEED, DIRECTION, stay=last, topics=("margin",))
+        assert probe.spin_until(lambda: bool(fleet), 5.0)
+    finally:
+        node.process.stop()
+    assert "topics of all" in node.process.output()
+    evaluator = MarginEvaluator(model_file.load_model(model_path))
+    expected = {}
+    for name, bearing in bearings.items():
+        oriented = evaluator.oriented(math.radians(bearing))
+        expected[name] = oriented.evaluate(
+            oriented.theta_from_direction(math.radians(DIRECTION)), SPEED)
+    assert got["margin"] == pytest.approx(expected[last].margin, abs=TOL, rel=0.0)
+    dims = fleet[-1].layout.dim
+    assert dims[0].label == "stay: " + ",".join(bearings)
+    fields = dims[1].label.removeprefix("field: ").split(",")
+    rows = [fleet[-1].data[k * len(fields):(k + 1) * len(fields)] for k in range(count)]
+    for name, row in zip(bearings, rows):
+        beta = row[fields.index("beta")]
+        assert beta == pytest.approx(expected[name].beta, abs=TOL, rel=0.0), name
 
 
 # ---------------------------------------------------------------------------

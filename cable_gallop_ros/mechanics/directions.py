@@ -30,7 +30,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import InputError
 from .aero import AeroCoefficients, horizontal_wind_local, linear_damping_matrix, wind_angles
@@ -340,11 +339,15 @@ class _Builder:
             if not node.finite:
                 raise _NoSwitchError
             growth = node.search.critical.branch_growth
-            if node.branch == first:
+            # A very light or heavily damped cable can have real (overdamped)
+            # eigenvalues at some directions: the branch lists then differ in length.
+            if node.branch == first and second < len(growth):
                 return float(growth[second])
-            if node.branch == second:
+            if node.branch == second and first < len(growth):
                 return -float(growth[first])
             raise _NoSwitchError
+
+        from scipy.optimize import brentq  # on use: loading a model needs no scipy
 
         def along(theta: float) -> float:
             return signed(self._solve(theta, set_index))
