@@ -767,6 +767,8 @@ def _rosbag2_files(folder: Path) -> list[Path]:
                        "with MCAP chunk compression")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise BagError(f"{meta_path}: relative_file_paths lists no files")
+    if any("\x00" in n for n in names):  # no file name holds one
+        raise BagError(f"{meta_path}: a name in relative_file_paths holds a NUL character")
     files = []
     root = folder.resolve()
     for name in names:

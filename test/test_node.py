@@ -498,7 +498,7 @@ def test_integer_for_real_parameter_is_taken_as_that_number(startup_runs):
     ("stay_names_empty", ("stay_names is empty",)),
     ("misspelt_parameter", ("unknown parameter warn_utilisation",
                             "did you mean warn_utilization?")),
-    ("huge_integer", ("input_queue_depth must be a whole number", "(5002 characters)")),
+    ("huge_integer", ("input_queue_depth must be a whole number", "777...777")),
 ])
 def test_start_up_refusals_are_one_line(startup_runs, case, words):
     assert_one_error_line(startup_runs[case], *words)

@@ -295,7 +295,9 @@ def test_hostile_bags_are_read_replayed_and_recovered_or_refused(setup, bag):
                 assert_clear_error(value, path)
         read_kind, read = results[0]
         assert read_kind == "ok"  # the writer's own file always reads
-        assert len(read[0]) == len(messages) and read[1].losses() == [] or \
+        # Only named losses: an unreadable recorded QoS (played with the default QoS).
+        named_qos = len(read[1].unreadable_qos)
+        assert len(read[0]) == len(messages) and len(read[1].losses()) == named_qos or \
             read[1].non_monotonic
         if results[2][0] == "ok":
             summary = results[2][1]
@@ -384,6 +386,7 @@ def test_a_qos_policy_of_infinity_is_unknown_qos_not_an_overflow(tmp_path):
                             "- reliability: .inf\n  durability: 1")
     messages, report = _messages(path)
     assert len(messages) == 1 and report.qos == {"/wind/speed": {}}
+    assert "/wind/speed" in report.unreadable_qos  # a named loss, not silence
 
 
 def test_deep_flow_nesting_in_qos_metadata_costs_no_time(tmp_path):

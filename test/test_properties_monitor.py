@@ -154,9 +154,9 @@ def _check_update(update: Update, settings: MonitorSettings) -> None:
 @given(monitor_settings(), st.lists(st.tuples(st.sampled_from(["seed_only", "shipped"]),
                                               st.floats(-1.0, 360.0)), min_size=1,
                                     max_size=3),
-       st.sampled_from([T0, 0, 2**62]), _EVENTS)
+       st.sampled_from([T0, 0, 2**62]), _EVENTS, st.sampled_from([0.0, 2.0, 1000.0]))
 def test_every_reading_is_accepted_or_counted_once_and_outputs_are_well_formed(
-        evaluators, settings, stay_kinds, start, events):
+        evaluators, settings, stay_kinds, start, events, output_rate):
     stays = []
     for k, (kind, bearing_deg) in enumerate(stay_kinds):
         evaluator = evaluators[kind]
@@ -165,7 +165,7 @@ def test_every_reading_is_accepted_or_counted_once_and_outputs_are_well_formed(
         stays.append(StaySpec(f"stay_{k}", evaluator))
     monitor = WindMonitor(stays, settings)
     outputs = _Recorder()
-    session = MonitorSession(monitor, outputs, "gallop_monitor", "anemometer")
+    session = MonitorSession(monitor, outputs, "gallop_monitor", "anemometer", output_rate)
     stats = monitor.stats
     t = start
     with time_limit(10.0, "the monitor"):
@@ -188,7 +188,8 @@ def test_every_reading_is_accepted_or_counted_once_and_outputs_are_well_formed(
                 assert stats.pairs == pairs + accepted
                 if accepted:
                     _check_update(update, settings)
-                    assert outputs.updates[-1] is update
+                    if output_rate == 0.0:  # 0: every accepted pair is published
+                        assert outputs.updates[-1] is update
             # Exactly one of: accepted, or one reject with a documented reason.
             assert stats.rejected_total == rejected + (not accepted), (kind, value)
             if not accepted:
