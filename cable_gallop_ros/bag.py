@@ -505,6 +505,7 @@ ROSBAG2_METADATA = "metadata.yaml"
 _OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0C, 0x0F
 _KNOWN_OPCODES = frozenset(range(0x01, 0x10))  # the records of the MCAP format, version 0
 MAX_RECORD_BYTES = 1 << 30  # a record (a chunk) above this is damage, not data
+NAME_MAX = 255  # bytes of one file name on the file systems a bag lives on
 _CHUNK_HEAD = struct.Struct("<QQQI")
 
 
@@ -774,6 +775,13 @@ def _rosbag2_files(folder: Path) -> list[Path]:
     for name in names:
         # rosbag2 writes names relative to the folder; older versions prefixed the
         # folder's own name. A bag never points outside its folder.
+        try:
+            encoded = os.fsencode(Path(name).name)
+        except UnicodeEncodeError:
+            encoded = None
+        if encoded is None or len(encoded) > NAME_MAX:
+            raise BagError(f"{meta_path}: {shown(name)} in relative_file_paths is not a file "
+                           f"name (at most {NAME_MAX} bytes of this file system's encoding)")
         path = (folder / Path(name).name).resolve()
         if path.parent != root:
             raise BagError(f"{meta_path}: file {shown(name)} is outside the bag folder")

@@ -1054,6 +1054,12 @@ def test_rosbag2_folder_without_metadata_reads_its_files_by_split_index(tmp_path
     ("rosbag2_bagfile_information: {storage_identifier: mcap, compression_mode: FILE, "
      "compression_format: zstd, relative_file_paths: [a.mcap.zstd]}", "compressed as a whole"),
     ("just text", "not a rosbag2 metadata file"),
+    # Found by the property tests: a name longer than a file name can be (the message
+    # was 2000 characters long), and a lone surrogate (a UnicodeEncodeError traceback).
+    ("rosbag2_bagfile_information: {storage_identifier: mcap, relative_file_paths: [" +
+     "x" * 2000 + ".mcap]}", "is not a file name"),
+    ('rosbag2_bagfile_information: {storage_identifier: mcap, relative_file_paths: '
+     '["\\ud800.mcap"]}', "is not a file name"),
 ])
 def test_bad_rosbag2_metadata_is_refused_in_one_line(tmp_path, model_path, metadata, words):
     folder = tmp_path / "bad"
