@@ -37,6 +37,9 @@ from .status import change_record
 from .stays import load_stays
 
 WIND_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
+#: Diagnostics ticks replayed into a silence of the wind (then, once STALE, the replay
+#: jumps to the silence's end and counts the ticks it skipped).
+SILENCE_TICKS = 3600
 CSV_FIELDS = (
     "time_s", "stay", "level", "reference_speed", "direction_deg", "direction_sigma_deg",
     "theta_deg", "alpha_deg", "beta_deg", "critical_speed", "margin", "utilization",
@@ -73,6 +76,7 @@ class ReplaySummary:
     losses: list[str] = field(default_factory=list)
     ignored_topics: dict[str, str] = field(default_factory=dict)
     undecodable: int = 0
+    silent_ticks_skipped: int = 0
 
     def to_json(self) -> dict:
         """JSON-ready form (documented in the README)."""
@@ -104,6 +108,7 @@ class ReplaySummary:
             "changes": self.changes,
             "rejected": self.rejected,
             "undecodable": self.undecodable,
+            "silent_ticks_skipped": self.silent_ticks_skipped,
             "losses": self.losses,
             "ignored_topics": self.ignored_topics,
         }
@@ -382,6 +387,13 @@ def replay_bag(
             while not recorded_ticks and next_tick <= t:
                 session.tick(next_tick)
                 next_tick += period_ns
+                if (last_t is not None and next_tick - last_t > SILENCE_TICKS * period_ns
+                        and next_tick <= t and monitor.input_level == Level.STALE):
+                    # A silence of years would be billions of identical STALE ticks:
+                    # after the first SILENCE_TICKS of a silence, jump to its end.
+                    skipped = (t - next_tick) // period_ns
+                    next_tick += skipped * period_ns
+                    summary.silent_ticks_skipped += skipped
             last_t = t
             messages += 1
             try:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import ros_helpers as rh
+from property_support import time_limit
 
 from cable_gallop_ros import model_file
 from cable_gallop_ros.bag import (
@@ -402,6 +403,28 @@ def test_seconds_in_level_count_stale_time_before_the_first_pair(stays, settings
     assert summary.rejected == {"unpaired": 20}
     s = summary.stays[STAY]
     assert s.seconds_in_level.get("STALE", 0.0) == pytest.approx(2.0, abs=1e-6)
+    assert sum(s.seconds_in_level.values()) == pytest.approx(
+        summary.end_time - summary.start_time, abs=1e-6)
+
+
+def test_a_silence_of_years_replays_at_once_with_its_stale_time(stays, settings, tmp_path):
+    # Found by the property tests: a gap of years between two messages made replay tick
+    # /diagnostics once a second through it (a hang). Ticks stop an hour into a silence.
+    t0 = int(round(BAG_PRESETS["storm"].start_time * NS_PER_S))
+    gap_ns = 10 * 365 * 86400 * NS_PER_S
+    events = []
+    for start in (t0, t0 + gap_ns):
+        for k in range(20):
+            events += [(start + k * 100_000_000, "direction", 45.5),
+                       (start + k * 100_000_000, "speed", 10.0)]
+    with time_limit(60.0, "replay of a silence of years"):  # was a hang
+        summary = replay_bag(write_wind_bag(tmp_path / "years.mcap", events), stays, settings)
+    # 1 s diagnostics period: every second of the gap but its first hour is skipped.
+    assert abs(summary.silent_ticks_skipped - (gap_ns // NS_PER_S - 3600)) <= 3
+    s = summary.stays[STAY]
+    assert [c["to"] for c in summary.changes if c["name"] == STAY][-3:] == ["STALE", "OK", "STALE"]
+    assert s.seconds_in_level["STALE"] == pytest.approx(
+        gap_ns / NS_PER_S - 1.9 - settings.stale_timeout, rel=1e-9, abs=2.0)
     assert sum(s.seconds_in_level.values()) == pytest.approx(
         summary.end_time - summary.start_time, abs=1e-6)
 
