@@ -284,6 +284,21 @@ def test_a_generated_bag_has_every_fault(two_stays, tmp_path):
     assert any(to == "STALE" for _, to in steps) and any(to == "WARN" for _, to in steps)
 
 
+@pytest.mark.parametrize("which", range(len(SETTINGS)))
+def test_a_generated_bag_gives_the_same_rows(which, two_stays, tmp_path):
+    """Every row of the CSV (the exact path) on a bag with every fault."""
+    f = Faults(seed=5, seconds=50.0, rate=10.0, gaps=2, bursts=2, disorder=3, duplicates=4,
+               bad=4, undecodable=2, float32=False, big_endian=True, lonely_speeds=2)
+    path = write_events(tmp_path / "gen.mcap", generated_events(f), "std_msgs/msg/Float64")
+    rows = []
+    for engine in ("stream", "vector"):
+        out = tmp_path / f"{engine}.csv"
+        replay_bag(path, two_stays, SETTINGS[which], engine=engine, csv_path=str(out))
+        rows.append(read_rows(out))
+    assert len(rows[0]) > 500
+    assert_rows_close(*rows)
+
+
 # ---------------------------------------------------------------------------
 # damaged files: the bulk reader sees what read_bag sees
 
