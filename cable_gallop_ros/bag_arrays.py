@@ -230,13 +230,21 @@ class _WindReader:
             return
         if not wanted.all():
             times, code, run = times[wanted], code[wanted], run[wanted]
-        value = np.full(len(times), np.nan)
-        decoded = np.zeros(len(times), bool)
         if "cdr" in run.dtype.names:
             cdr = run["cdr"]
             little, big = cdr == _CDR_LE_WORD, cdr == _CDR_BE_WORD
         else:  # shorter than a CDR header: nothing decodes
             little = big = np.zeros(len(times), bool)
+        sizes = {_SCALAR_SIZE[type_name] for _, type_name in self.topics.values()}
+        field = f"le{min(sizes)}"
+        if len(sizes) == 1 and field in run.dtype.names and little.all():
+            # the usual run: one type, little-endian CDR, every payload long enough
+            self.report.messages += len(times)
+            self.parts.add(times, code.astype(np.int8), run[field].astype(float),
+                           np.ones(len(times), bool))
+            return
+        value = np.full(len(times), np.nan)
+        decoded = np.zeros(len(times), bool)
         for sensor, type_name in {v for v in self.topics.values()}:
             size = _SCALAR_SIZE[type_name]
             mine = code == sensor
