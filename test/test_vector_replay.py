@@ -362,3 +362,20 @@ def test_replay_command_engines_print_the_same_summary(model_path):
         out[engine] = json.loads(result.stdout)
     assert out["stream"] == out["vector"] == out["auto"]
     assert out["stream"]["stays"]["seed_2c"]["first_error_time"] is not None
+
+
+def test_speed_and_direction_of_different_types(two_stays, tmp_path):
+    """Float32 speeds beside Float64 directions: each decoded by its own type."""
+    f = Faults(seed=9, seconds=30.0, rate=10.0, gaps=1, bursts=0, disorder=1, duplicates=1,
+               bad=2, undecodable=1, float32=False, big_endian=False, lonely_speeds=0)
+    path = tmp_path / "mixed.mcap"
+    with BagWriter(path) as bag:
+        speed = bag.channel(SPEED, "std_msgs/msg/Float32", "sensor")
+        direction = bag.channel(DIRECTION, "std_msgs/msg/Float64", "sensor")
+        for stamp, topic, data in generated_events(f):
+            if topic == SPEED and len(data) == 12:  # re-encode the Float64 speed as Float32
+                data = data[:4] + struct.pack("<f", struct.unpack("<d", data[4:])[0])
+            bag.write(speed if topic == SPEED else direction, stamp, data)
+    stream, vector = both(path, two_stays, MonitorSettings())
+    assert "error" not in stream and stream["updates"] > 100
+    assert_same(stream, vector)
