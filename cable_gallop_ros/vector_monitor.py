@@ -528,7 +528,9 @@ class ArcBounds:
     """
 
     BINS = 1 << 15
-    OVERLAP = 1e-12  # [rad] each bin's arc reaches this far into its neighbours: no gaps
+    # [rad] each bin's arc reaches this far into its neighbours (no gaps between bins),
+    # far more than an evaluator snaps an angle to a table node (1e-9 of its spacing)
+    OVERLAP = 1e-9
 
     def __init__(self, evaluator: MarginEvaluator) -> None:
         n = self.BINS
@@ -648,7 +650,8 @@ def stay_bounds(evaluator: MarginEvaluator, wb: WindBounds,
     then pair by pair in the groups whose bounds did not decide."""
     bins = arc_bounds(evaluator)
     theta = np.mod(wb.wind.direction_from - evaluator.chord_bearing + 0.5 * math.pi, TWO_PI)
-    slack = wb.direction_error + 1e-12
+    # the arcs' own rounding, and an evaluator's snapping of an end onto a near node
+    slack = wb.direction_error + ArcBounds.OVERLAP
     factor = settings.spread_factor
     half_low = np.minimum(factor * wb.sigma_low * (1.0 - 1e-15), math.pi)
     half_high = np.minimum(factor * wb.sigma_high * (1.0 + 1e-15), math.pi)
