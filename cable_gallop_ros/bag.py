@@ -9,15 +9,22 @@ written on close.
 Crash safety: the open chunk is closed and written, and the file flushed to
 disk, at least every ``flush_interval`` seconds (and when it reaches
 ``chunk_size``). After a kill -9 the file holds every closed chunk;
-:func:`read_bag` reads it without a summary section and reports the loss.
+:func:`read_bag` reads it without a summary section and reports the loss, and
+:func:`recover_bag` rewrites it as a complete, indexed file that any MCAP reader opens.
+
+A bag is an MCAP file or a rosbag2 folder (``metadata.yaml`` and its split ``.mcap``
+files, read in the order the metadata lists them): :func:`bag_files` says which files.
 
 No ROS import: CDR for the few std_msgs types the project writes is encoded here;
-other types come pre-serialised (the node uses rclpy's serializer).
+other types come pre-serialised (the node uses rclpy's serializer). The MCAP library
+and its codecs are imported where a file is written or read, so the CDR helpers (all
+the node needs without recording) work without them.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import struct
 import time
 import zlib
@@ -26,48 +33,63 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-import lz4.frame
-import zstandard
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
+import yaml
 
 from . import __version__
 from .errors import UserError
+from .files import FileInputError, load_yaml, read_text
 
 _SEPARATOR = "=" * 80 + "\n"
 _TIME = "int32 sec\nuint32 nanosec\n"
-# ros2msg definitions (the .msg fields, dependencies appended as rosbag2 does).
+# ros2msg definitions of the types the project writes without ROS (the .msg fields,
+# dependencies appended as rosbag2 does; test_bag.py checks them against
+# interfaces.message_definition, which `record` uses for every other type).
 MESSAGE_DEFINITIONS = {
     "std_msgs/msg/Float64": "float64 data\n",
     "std_msgs/msg/Float32": "float32 data\n",
     "std_msgs/msg/String": "string data\n",
     "rosgraph_msgs/msg/Clock": "builtin_interfaces/Time clock\n" + _SEPARATOR
     + "MSG: builtin_interfaces/Time\n" + _TIME,
+    # rosbag2's order: the types used, sorted, each followed by the ones it uses.
     "diagnostic_msgs/msg/DiagnosticArray": "std_msgs/Header header\n"
     "DiagnosticStatus[] status\n" + _SEPARATOR
-    + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + _SEPARATOR
-    + "MSG: builtin_interfaces/Time\n" + _TIME + _SEPARATOR
     + "MSG: diagnostic_msgs/DiagnosticStatus\nbyte OK=0\nbyte WARN=1\nbyte ERROR=2\n"
     "byte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\n"
     "KeyValue[] values\n" + _SEPARATOR
-    + "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value\n",
+    + "MSG: diagnostic_msgs/KeyValue\nstring key\nstring value\n" + _SEPARATOR
+    + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n" + _SEPARATOR
+    + "MSG: builtin_interfaces/Time\n" + _TIME,
 }
 
-# rosbag2's YAML for offered_qos_profiles (numbers are the rmw enum values).
-_QOS_TEMPLATE = (
-    "- history: 1\n  depth: {depth}\n  reliability: {reliability}\n  durability: {durability}\n"
-    "  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n"
-    "  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n"
-    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n"
-    "  avoid_ros_namespace_conventions: false"
-)
+# rmw's "infinite" duration as rosbag2 writes it in offered_qos_profiles.
+INFINITE_DURATION = {"sec": 2147483647, "nsec": 4294967295}
+
+
+def qos_profile(depth: int, reliability: int, durability: int, history: int = 1,
+                liveliness: int = 1, deadline=None, lifespan=None,
+                liveliness_lease_duration=None,
+                avoid_ros_namespace_conventions: bool = False) -> dict:
+    """One offered QoS profile as rosbag2 records it (policies as rmw enum values:
+    reliability 1 reliable / 2 best effort, durability 1 transient local / 2 volatile,
+    history 1 keep last; durations {"sec", "nsec"}, default infinite)."""
+    return {
+        "history": int(history), "depth": int(depth), "reliability": int(reliability),
+        "durability": int(durability), "deadline": dict(deadline or INFINITE_DURATION),
+        "lifespan": dict(lifespan or INFINITE_DURATION), "liveliness": int(liveliness),
+        "liveliness_lease_duration": dict(liveliness_lease_duration or INFINITE_DURATION),
+        "avoid_ros_namespace_conventions": bool(avoid_ros_namespace_conventions),
+    }
+
+
+def qos_profiles_yaml(profiles: list[dict]) -> str:
+    """The ``offered_qos_profiles`` channel metadata: rosbag2's YAML list of profiles."""
+    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False).rstrip("\n")
+
+
 QOS_PROFILES = {
-    "sensor": _QOS_TEMPLATE.format(depth=50, reliability=2, durability=2),
-    "reliable": _QOS_TEMPLATE.format(depth=10, reliability=1, durability=2),
-    "latched": _QOS_TEMPLATE.format(depth=1, reliability=1, durability=1),
+    "sensor": qos_profiles_yaml([qos_profile(depth=50, reliability=2, durability=2)]),
+    "reliable": qos_profiles_yaml([qos_profile(depth=10, reliability=1, durability=2)]),
+    "latched": qos_profiles_yaml([qos_profile(depth=1, reliability=1, durability=1)]),
 }
 
 _CDR_LE = b"\x00\x01\x00\x00"
@@ -214,6 +236,8 @@ class BagWriter:
                  clock=time.monotonic) -> None:
         if not flush_interval > 0.0:
             raise BagError(f"flush interval must be positive, got {flush_interval!r}")
+        from mcap.writer import CompressionType, Writer
+
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                  "none": CompressionType.NONE}
         if compression not in kinds:
@@ -236,14 +260,18 @@ class BagWriter:
         self.closed = False
 
     def channel(self, topic: str, type_name: str, qos: str = "reliable",
-                definition: str | None = None) -> int:
+                definition: str | bytes | None = None, metadata: dict[str, str] | None = None,
+                encoding: str = "ros2msg") -> int:
         """Channel id of ``topic`` (registered on first use).
 
         Args:
             topic: full topic name.
             type_name: e.g. "std_msgs/msg/Float64".
             qos: "sensor", "reliable" or "latched": the offered QoS written for rosbag2.
-            definition: ros2msg text for types not in MESSAGE_DEFINITIONS.
+            definition: schema text for types not in MESSAGE_DEFINITIONS.
+            metadata: the channel metadata to write instead of ``qos`` (e.g. the
+                publishers' own offered_qos_profiles, see :func:`qos_profiles_yaml`).
+            encoding: the schema encoding of ``definition`` ("ros2msg", "ros2idl").
         """
         if topic in self._channels:
             return self._channels[topic]
@@ -251,11 +279,16 @@ class BagWriter:
             text = definition if definition is not None else MESSAGE_DEFINITIONS.get(type_name)
             if text is None:
                 raise BagError(f"no message definition for {type_name}")
+            data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
             self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
+                name=type_name, encoding=encoding, data=data)
+        if metadata is None:
+            if qos not in QOS_PROFILES:
+                raise BagError(f"unknown QoS {qos!r}; use {', '.join(QOS_PROFILES)}")
+            metadata = {"offered_qos_profiles": QOS_PROFILES[qos]}
         channel_id = self._writer.register_channel(
             topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": QOS_PROFILES[qos]},
+            metadata=dict(metadata),
         )
         self._channels[topic] = channel_id
         return channel_id
@@ -290,6 +323,16 @@ class BagWriter:
         self._writer.flush()  # closes the chunk in progress and writes what is buffered
         os.fsync(self._stream.fileno())
         self._pending_since = None
+
+    def still_at_path(self) -> bool:
+        """Whether the file written is still the one at :attr:`path` (not deleted, moved
+        away or replaced: writing on would fill a file nobody can find)."""
+        try:
+            here = os.stat(self.path)
+        except OSError:
+            return False
+        written = os.fstat(self._stream.fileno())
+        return (here.st_dev, here.st_ino) == (written.st_dev, written.st_ino)
 
     def close(self) -> None:
         """Finish the file: last chunk, indexes, summary, footer."""
@@ -326,15 +369,83 @@ _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
 _U16, _U32 = struct.Struct("<H"), struct.Struct("<I")
+_MAGIC = b"\x89MCAP0\r\n"
+ROSBAG2_METADATA = "metadata.yaml"
 
 
-def _chunk_payload(chunk: Chunk) -> bytes:
+_OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0C, 0x0F
+_KNOWN_OPCODES = frozenset(range(0x01, 0x10))  # the records of the MCAP format, version 0
+MAX_RECORD_BYTES = 1 << 30  # a record (a chunk) above this is damage, not data
+_CHUNK_HEAD = struct.Struct("<QQQI")
+
+
+class _RecordDamageError(Exception):
+    """The file's record framing is broken at an offset (the reader stops there)."""
+
+
+class _Chunk(NamedTuple):
+    compression: str
+    data: bytes
+    uncompressed_size: int
+    uncompressed_crc: int
+
+
+def _file_records(stream, size: int):
+    """(offset, opcode, body) of every top-level record after the magic, checking the
+    framing as it goes: an opcode outside the format or a length past the end of the file
+    raises :class:`_RecordDamageError` at once (a file of zeros is refused at its first byte,
+    not scanned for minutes)."""
+    offset = len(_MAGIC)
+    stream.seek(offset)
+    while offset < size:
+        head = stream.read(_RECORD_HEAD.size)
+        if len(head) < _RECORD_HEAD.size:
+            raise _RecordDamageError(f"record header cut short at byte {offset}")
+        opcode, length = _RECORD_HEAD.unpack(head)
+        if opcode not in _KNOWN_OPCODES:
+            raise _RecordDamageError(f"no MCAP record at byte {offset} (opcode {opcode:#04x})")
+        end = offset + _RECORD_HEAD.size + length
+        if length > MAX_RECORD_BYTES or end > size:
+            raise _RecordDamageError(f"record at byte {offset} runs past the end of the file")
+        body = stream.read(length)
+        if len(body) < length:
+            raise _RecordDamageError(f"record at byte {offset} cut short")
+        if opcode == _OP_FOOTER and stream.read(len(_MAGIC)) != _MAGIC:
+            raise _RecordDamageError(f"no closing magic after the footer at byte {offset}")
+        yield offset, opcode, body
+        if opcode == _OP_FOOTER:
+            return
+        offset = end
+
+
+def _parse_chunk(body: bytes) -> _Chunk:
+    start_end_size_crc = _CHUNK_HEAD.unpack_from(body, 0)
+    compression, after = _string_at(body, _CHUNK_HEAD.size)
+    (length,) = struct.unpack_from("<Q", body, after)
+    data = body[after + 8: after + 8 + length]
+    if len(data) != length:
+        raise ValueError("chunk records cut short")
+    if start_end_size_crc[2] > MAX_RECORD_BYTES:
+        raise ValueError("chunk claims an uncompressed size above 1 GiB")
+    return _Chunk(compression, data, start_end_size_crc[2], start_end_size_crc[3])
+
+
+def _parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
+    name, after = _string_at(body, 0)
+    return name, _string_map_at(body, after)
+
+
+def _chunk_payload(chunk) -> bytes:
     """Decompressed, CRC-checked chunk records (raises ValueError when damaged)."""
     if chunk.compression == "zstd":
+        import zstandard
+
         data = zstandard.ZstdDecompressor().decompress(
             chunk.data, max_output_size=chunk.uncompressed_size)
     elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)  # its frame header bounds the output
     elif chunk.compression == "":
         data = chunk.data
     else:
@@ -363,18 +474,23 @@ def _string_map_at(buf: bytes, offset: int) -> dict[str, str]:
 
 
 def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
-    """Reliability and durability (rmw enum values) of a channel's offered_qos_profiles.
+    """Reliability and durability (rmw enum values) to offer again for a recorded channel.
 
-    1 = reliable / transient local, 2 = best effort / volatile; {} when not recorded.
+    As rosbag2 plays: reliable only if every recorded publisher offered reliable,
+    transient local only if every one offered it (1 = reliable / transient local,
+    2 = best effort / volatile); {} when no profiles were recorded.
     """
-    import yaml
-
     try:
-        profiles = yaml.safe_load(metadata.get("offered_qos_profiles", "")) or []
-        first = profiles[0]
-        return {"reliability": int(first["reliability"]), "durability": int(first["durability"])}
-    except (yaml.YAMLError, LookupError, TypeError, ValueError):
+        profiles = load_yaml(metadata.get("offered_qos_profiles", ""), "offered_qos_profiles"
+                             ) or []
+        reliability = {int(p["reliability"]) for p in profiles}
+        durability = {int(p["durability"]) for p in profiles}
+    except (FileInputError, LookupError, TypeError, ValueError):
         return {}
+    if not profiles:
+        return {}
+    return {"reliability": 1 if reliability == {1} else 2,
+            "durability": 1 if durability == {1} else 2}
 
 
 def _chunk_records(buf: bytes):
@@ -400,8 +516,10 @@ def _chunk_records(buf: bytes):
             yield opcode, (channel_id, schema_id, topic, _string_map_at(buf, after))
         elif opcode == _OP_SCHEMA:
             (schema_id,) = _U16.unpack_from(buf, body)
-            name, _ = _string_at(buf, body + 2)
-            yield opcode, (schema_id, name)
+            name, after = _string_at(buf, body + 2)
+            encoding, after = _string_at(buf, after)
+            (size,) = _U32.unpack_from(buf, after)
+            yield opcode, (schema_id, name, encoding, buf[after + 4:after + 4 + size])
 
 
 @dataclass
@@ -411,13 +529,16 @@ class ReadReport:
     Attributes:
         messages: messages delivered.
         chunks: chunks read; bad_chunks: (file offset, reason) of chunks skipped.
-        truncated: the file ends before its footer (e.g. the recorder was killed).
-        summary: the file has its summary section (closed properly).
+        truncated: a file ends before its footer (e.g. the recorder was killed).
+        summary: every file has its summary section (closed properly).
         non_monotonic: messages whose log time is earlier than the one before.
         orphaned: messages on channels never defined in the readable part (dropped).
         qos: topic -> recorded offered reliability/durability (see :func:`offered_qos`).
         topics: topic -> type name of every channel seen.
         metadata: name -> values of the metadata records.
+        schemas: type name -> (schema encoding, schema data) as recorded.
+        channel_metadata: topic -> the channel's metadata as recorded.
+        files: the MCAP files read, in order.
     """
 
     messages: int = 0
@@ -432,6 +553,9 @@ class ReadReport:
     bytes_read: int = 0
     orphaned: int = 0
     qos: dict[str, dict[str, int]] = field(default_factory=dict)
+    schemas: dict[str, tuple[str, bytes]] = field(default_factory=dict)
+    channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
 
     def losses(self) -> list[str]:
         """Sentences describing every loss or irregularity (empty if none)."""
@@ -449,6 +573,71 @@ class ReadReport:
                        "message before them")
         return out
 
+    def _channel_seen(self, topic: str, type_name: str, metadata: dict[str, str]) -> None:
+        self.topics[topic] = type_name
+        self.channel_metadata.setdefault(topic, dict(metadata))
+        self.qos.setdefault(topic, offered_qos(metadata))
+
+
+def _natural_key(path: Path) -> list:
+    """bag_2.mcap before bag_10.mcap."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
+
+
+def _rosbag2_files(folder: Path) -> list[Path]:
+    """The MCAP files of a rosbag2 folder in the order its metadata.yaml lists them (or,
+    for a recording that died before writing it, its .mcap files by split index)."""
+    meta_path = folder / ROSBAG2_METADATA
+    if not meta_path.is_file():
+        found = sorted(folder.glob("*.mcap"), key=_natural_key)
+        if not found:
+            raise BagError(f"{folder} is a folder without {ROSBAG2_METADATA} or .mcap files: "
+                           "not a bag")
+        return found
+    try:
+        info = load_yaml(read_text(meta_path, "rosbag2 metadata"), meta_path)
+        info = info["rosbag2_bagfile_information"]
+        storage = info.get("storage_identifier", "")
+        names = info["relative_file_paths"]
+        compressed = info.get("compression_mode", "") or ""
+    except FileInputError as exc:
+        raise BagError(str(exc)) from None
+    except (LookupError, TypeError, AttributeError) as exc:
+        raise BagError(f"{meta_path} is not a rosbag2 metadata file "
+                       f"({type(exc).__name__})") from None
+    if storage != "mcap":
+        raise BagError(f"{folder}: rosbag2 storage {storage!r} is not supported (only mcap)")
+    if compressed.upper() == "FILE":
+        raise BagError(f"{folder}: files compressed as a whole ({info.get('compression_format')}"
+                       ") are not supported; record with MCAP chunk compression")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise BagError(f"{meta_path}: relative_file_paths lists no files")
+    files = []
+    root = folder.resolve()
+    for name in names:
+        # rosbag2 writes names relative to the folder; older versions prefixed the
+        # folder's own name. A bag never points outside its folder.
+        path = (folder / Path(name).name).resolve()
+        if path.parent != root:
+            raise BagError(f"{meta_path}: file {name!r} is outside the bag folder")
+        files.append(path)
+    return files
+
+
+def bag_files(path: str | Path) -> list[Path]:
+    """The MCAP files of a bag, in reading order: ``path`` itself, or the split files
+    of a rosbag2 folder (see :func:`_rosbag2_files`).
+
+    Raises:
+        BagError: missing path, a folder that is not a bag, bad rosbag2 metadata.
+    """
+    path = Path(path)
+    if path.is_dir():
+        return _rosbag2_files(path)
+    if not path.exists():
+        raise BagError(f"bag not found: {path}")
+    return [path]
+
 
 def _open_bag(path: Path):
     try:
@@ -457,17 +646,13 @@ def _open_bag(path: Path):
         raise BagError(f"bag not found: {path}") from None
     except OSError as exc:
         raise BagError(f"cannot read bag {path}: {exc.strerror}") from None
-    if path.is_dir():
-        raise BagError(f"{path} is a folder, not an MCAP file (a rosbag2 folder? give the "
-                       ".mcap file inside it)")
     if size == 0:
         raise BagError(f"{path} is empty (0 bytes): not an MCAP bag")
     try:
-        stream = open(path, "rb")  # noqa: SIM115 (closed by read_bag)
+        stream = open(path, "rb")  # noqa: SIM115 (closed by the caller)
     except OSError as exc:
-        hint = " (a rosbag2 folder? give the .mcap file inside it)" if path.is_dir() else ""
-        raise BagError(f"cannot read bag {path}: {exc.strerror}{hint}") from None
-    if stream.read(8) != b"\x89MCAP0\r\n":
+        raise BagError(f"cannot read bag {path}: {exc.strerror}") from None
+    if stream.read(8) != _MAGIC:
         stream.close()
         raise BagError(f"{path} is not an MCAP file (no MCAP magic at its start)")
     stream.seek(0)
@@ -475,7 +660,10 @@ def _open_bag(path: Path):
 
 
 def _summary_definitions(stream):
-    """Schema names, channels and offered QoS from the summary section, if there is one."""
+    """Schemas (name, encoding, data) and channels (topic, type, metadata) by id from the
+    summary section; ({}, {}) without one."""
+    from mcap.reader import make_reader
+
     try:
         summary = make_reader(stream).get_summary()
     except Exception:  # noqa: BLE001 - no or damaged summary: read without it
@@ -483,116 +671,186 @@ def _summary_definitions(stream):
     finally:
         stream.seek(0)
     if summary is None:
-        return {}, {}, {}
-    schemas = {k: v.name for k, v in summary.schemas.items()}
-    channels = {k: (c.topic, schemas.get(c.schema_id, "")) for k, c in summary.channels.items()}
-    qos = {c.topic: offered_qos(c.metadata) for c in summary.channels.values()}
-    return schemas, channels, qos
+        return {}, {}
+    schemas = {k: (v.name, v.encoding, v.data) for k, v in summary.schemas.items()}
+    channels = {k: (c.topic, schemas.get(c.schema_id, ("",))[0], dict(c.metadata))
+                for k, c in summary.channels.items()}
+    return schemas, channels
 
 
 def summary_topics(path: str | Path) -> dict[str, str]:
-    """Topic -> type from the summary section ({} without one); cheap: no data read."""
-    stream = _open_bag(Path(path))
-    try:
-        _, channels, _ = _summary_definitions(stream)
-    finally:
-        stream.close()
-    return dict(channels.values())
+    """Topic -> type from the summary sections; cheap: no data read. {} when a file of
+    the bag has no summary (the caller then reads the bag)."""
+    topics: dict[str, str] = {}
+    for file in bag_files(path):
+        stream = _open_bag(file)
+        try:
+            _, channels = _summary_definitions(stream)
+        finally:
+            stream.close()
+        if not channels:
+            return {}
+        topics.update((topic, type_name) for topic, type_name, _ in channels.values())
+    return topics
 
 
 def read_bag(path: str | Path, report: ReadReport | None = None,
              topics: set[str] | None = None) -> Iterator[BagMessage]:
-    """Messages of ``path`` in file order, skipping what is damaged.
+    """Messages of the bag ``path`` (an MCAP file or a rosbag2 folder) in file order,
+    skipping what is damaged.
 
-    Fills ``report`` as it goes (counts, losses, topics, metadata). Bad chunks (CRC,
-    decompression) are skipped; a truncated file ends at its last complete record.
+    Fills ``report`` as it goes (counts, losses, topics, schemas, metadata). Bad chunks
+    (CRC, decompression) are skipped; a truncated file ends at its last complete record.
 
     Raises:
-        BagError: missing, empty or non-MCAP file.
+        BagError: missing, empty or non-MCAP file, a folder that is not a bag.
     """
-    path = Path(path)
     report = report if report is not None else ReadReport()
+    files = bag_files(path)
+    for file in files:
+        _open_bag(file).close()  # refuse a bad file before yielding anything
+    last_time = -1
+    complete = []
+    base = 0
+    for file in files:
+        report.files.append(str(file))
+        label = f"{file.name}: " if len(files) > 1 else ""
+        last_time = yield from _read_file(file, report, topics, last_time, label, complete,
+                                          base)
+        base += file.stat().st_size
+    report.summary = len(complete) == len(files)
+
+
+def bag_size(path: str | Path) -> int:
+    """Bytes of all the files of a bag (what ``ReadReport.bytes_read`` counts up to)."""
+    return sum(file.stat().st_size for file in bag_files(path))
+
+
+def _read_file(path: Path, report: ReadReport, topics: set[str] | None, last_time: int,
+               label: str, complete: list, base: int):
+    """The messages of one MCAP file (see :func:`read_bag`); returns the last log time.
+    Appends ``path`` to ``complete`` when the file has its summary; ``base`` is the size
+    of the bag's files before this one (``bytes_read`` counts across files)."""
     stream = _open_bag(path)
     # Schemas and channels are written once, in the first chunk that uses them; the
     # summary repeats them, so a damaged first chunk does not orphan later messages.
-    schemas, channels, qos = _summary_definitions(stream)
-    for topic, type_name in channels.values():
-        report.topics[topic] = type_name
-    report.qos.update(qos)
-    last_time = -1
+    schemas, channel_info = _summary_definitions(stream)
+    channels = {k: (topic, type_name) for k, (topic, type_name, _) in channel_info.items()}
+    for name, encoding, data in schemas.values():
+        report.schemas.setdefault(name, (encoding, data))
+    for topic, type_name, metadata in channel_info.values():
+        report._channel_seen(topic, type_name, metadata)
+    schema_names = {k: v[0] for k, v in schemas.items()}
+
+    def define_schema(schema_id, name, encoding, data) -> None:
+        schema_names[schema_id] = name
+        report.schemas.setdefault(name, (encoding, bytes(data)))
+
+    def define_channel(channel_id, schema_id, topic, metadata) -> None:
+        channels[channel_id] = (topic, schema_names.get(schema_id, ""))
+        report._channel_seen(topic, channels[channel_id][1], metadata)
+
+    has_summary = footer = False
     try:
-        reader = StreamReader(stream, emit_chunks=True, validate_crcs=False,
-                              record_size_limit=1 << 30)
-        records = reader.records
+        size = os.fstat(stream.fileno()).st_size
+        records = _file_records(stream, size)
         while True:
-            offset = report.bytes_read = stream.tell()
             try:
-                record = next(records)
+                offset, opcode, body = next(records)
             except StopIteration:
                 break
-            except (McapError, struct.error, ValueError, EOFError) as exc:
+            except (_RecordDamageError, OSError) as exc:
                 report.truncated = True
-                report.problem = f"unreadable record at byte {offset}: {type(exc).__name__}"
+                report.problem = f"{label}{exc}"
                 break
-            if isinstance(record, Chunk):
-                try:
-                    parsed = list(_chunk_records(_chunk_payload(record)))
-                except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
-                    reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
-                    report.bad_chunks.append((offset, f"cannot decode ({reason})"))
+            report.bytes_read = base + offset
+            try:
+                if opcode == _OP_CHUNK:
+                    try:
+                        parsed = list(_chunk_records(_chunk_payload(_parse_chunk(body))))
+                    except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
+                        reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
+                        report.bad_chunks.append((offset, f"{label}cannot decode ({reason})"))
+                        continue
+                    report.chunks += 1
+                elif opcode in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
+                    parsed = list(_chunk_records(
+                        _RECORD_HEAD.pack(opcode, len(body)) + body))
+                elif opcode == _OP_METADATA:
+                    name, values = _parse_metadata(body)
+                    report.metadata[name] = values
                     continue
-                report.chunks += 1
-                for opcode, fields in parsed:
-                    if opcode == _OP_MESSAGE:
-                        channel_id, log_time, publish_time, data = fields
-                        channel = channels.get(channel_id)
-                        if channel is None:
-                            report.orphaned += 1
-                            continue
-                        if log_time < last_time:
-                            report.non_monotonic += 1
-                        last_time = log_time
-                        if topics is not None and channel[0] not in topics:
-                            continue
-                        report.messages += 1
-                        yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
-                    elif opcode == _OP_CHANNEL:
-                        channel_id, schema_id, topic, metadata = fields
-                        channels[channel_id] = (topic, schemas.get(schema_id, ""))
-                        report.topics[topic] = channels[channel_id][1]
-                        report.qos.setdefault(topic, offered_qos(metadata))
-                    else:
-                        schemas[fields[0]] = fields[1]
-                continue
-            for item in [record]:
-                if isinstance(item, Schema):
-                    schemas[item.id] = item.name
-                elif isinstance(item, Channel):
-                    type_name = schemas.get(item.schema_id, "")
-                    channels[item.id] = (item.topic, type_name)
-                    report.topics[item.topic] = type_name
-                    report.qos.setdefault(item.topic, offered_qos(item.metadata))
-                elif isinstance(item, Message):
-                    channel = channels.get(item.channel_id)
+                else:
+                    has_summary = has_summary or opcode == _OP_DATA_END
+                    footer = footer or opcode == _OP_FOOTER
+                    continue
+            except (struct.error, ValueError, UnicodeDecodeError) as exc:
+                report.truncated = True
+                report.problem = (f"{label}unreadable record at byte {offset}: "
+                                  f"{type(exc).__name__}")
+                break
+            for kind, fields in parsed:
+                if kind == _OP_MESSAGE:
+                    channel_id, log_time, publish_time, data = fields
+                    channel = channels.get(channel_id)
                     if channel is None:
                         report.orphaned += 1
                         continue
-                    if item.log_time < last_time:
+                    if log_time < last_time:
                         report.non_monotonic += 1
-                    last_time = item.log_time
+                    last_time = log_time
                     if topics is not None and channel[0] not in topics:
                         continue
                     report.messages += 1
-                    yield BagMessage(channel[0], channel[1], item.log_time,
-                                     item.publish_time, item.data)
-                elif isinstance(item, Metadata):
-                    report.metadata[item.name] = dict(item.metadata)
-                elif isinstance(item, DataEnd):
-                    report.summary = True
-                elif isinstance(item, Footer):
-                    pass
-        if not report.summary and not report.truncated:
+                    yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
+                elif kind == _OP_CHANNEL:
+                    define_channel(*fields)
+                else:
+                    define_schema(*fields)
+        if not report.truncated and not (has_summary and footer):
             report.truncated = True
-            report.problem = "no data-end record"
+            report.problem = f"{label}{'no footer' if has_summary else 'no data-end record'}"
+            has_summary = False
     finally:
         stream.close()
+    if has_summary:
+        complete.append(path)
+    return last_time
+
+
+# ---------------------------------------------------------------------------
+# Recovery
+
+
+def recover_bag(source: str | Path, output: str | Path, compression: str = "zstd"
+                ) -> ReadReport:
+    """Rewrite what is readable of ``source`` as a complete MCAP file ``output``.
+
+    For a recording cut short (kill -9, power loss) or damaged: every readable message
+    in file order with its log and publish times, the recorded schemas, the channels'
+    metadata (offered QoS) and the metadata records, then indexes and a summary, so the
+    mcap library, rosbags and ``ros2 bag`` open it. ``source`` may be a rosbag2 folder
+    (its files are joined into one). Returns the report of reading ``source``: its
+    losses say what could not be recovered.
+
+    Raises:
+        BagError: unreadable source, output the same as the source, output not writable.
+    """
+    output = Path(output)
+    sources = {p.resolve() for p in bag_files(source)}
+    if output.resolve() in sources or output.resolve() == Path(source).resolve():
+        raise BagError(f"the recovered bag must be a new file, not {output}")
+    report = ReadReport()
+    channels: dict[str, int] = {}
+    with BagWriter(output, flush_interval=60.0, compression=compression) as writer:
+        for msg in read_bag(source, report):
+            channel = channels.get(msg.topic)
+            if channel is None:
+                encoding, data = report.schemas.get(msg.type_name, ("", b""))
+                channel = channels[msg.topic] = writer.channel(
+                    msg.topic, msg.type_name, definition=data, encoding=encoding or "ros2msg",
+                    metadata=report.channel_metadata.get(msg.topic, {}))
+            writer.write(channel, msg.log_time, msg.data, msg.publish_time)
+        for name, values in report.metadata.items():
+            writer.metadata(name, values)
+    return report

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import difflib
 import sys
+import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -28,8 +28,10 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import InvalidTopicNameException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Float32, Float64, String
@@ -46,12 +48,30 @@ from .monitor import (
     published_values,
 )
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
-from .recording import DIAGNOSTICS_TOPIC, OutputRecorder
+from .recording import DIAGNOSTICS_TOPIC
+from .ros_process import ros_process
 from .session import MonitorSession
-from .status import Status, change_text, log_severity
-from .stays import load_stays
+from .status import (
+    Status,
+    change_text,
+    clock_status,
+    log_severity,
+    recorder_status,
+    transport_status,
+)
+from .stays import check_stay_names, load_stays
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
+STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
+# The input transport counters. Sequence gaps count every sample a publisher sent that
+# never reached the monitor (dropped on the way or by the input queue when full); the
+# middleware's own loss reports overlap them and are shown for diagnosis only.
+RECEIVED_SPEED, RECEIVED_DIRECTION = "received speed messages", "received direction messages"
+LOST_GAPS = "lost (sequence gaps)"
+LOST_REPORTED = "lost as reported by the middleware"
+WRONG_TYPE = "publishers of another type"  # now, from the ROS graph
+TRANSPORT_COUNTERS = (RECEIVED_SPEED, RECEIVED_DIRECTION, LOST_GAPS, LOST_REPORTED,
+                      "incompatible QoS", WRONG_TYPE)
 # Parameters rclpy declares itself, or that are not ours to check.
 _FOREIGN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
@@ -86,27 +106,24 @@ class GallopMonitorNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._check_overrides()
         values = {spec.name: self._declare(spec.name, spec) for spec in parameters.SCHEMA}
+        # Checked before their parameters are declared: a repeated name would be
+        # declared twice, an invalid token would make an invalid parameter name.
         stays_values = {
             stay: {spec.name: self._declare(f"stays.{stay}.{spec.name}", spec)
                    for spec in parameters.STAY_SCHEMA}
-            for stay in values["stay_names"] if stay}
+            for stay in check_stay_names(values["stay_names"])}
         self._params = NodeParameters(parameters.check(values), stays_values)
-        stays = load_stays(self._params)
+        stays = load_stays(self._params, log=self.get_logger().info)
         settings = MonitorSettings.from_parameters(self._params.values)
         p = self._params.values
         label = self.get_fully_qualified_name() if p["diagnostics_use_fqn"] else self.get_name()
         self._input_type = f"std_msgs/msg/{p['input_type']}"
+        self._label = label
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._recorder = None
+        self._record_failure: str | None = None
         if p["record_path"]:
-            try:
-                self._recorder = OutputRecorder(p["record_path"], self.get_namespace(),
-                                                p["record_flush_interval"])
-            except BagError as exc:
-                raise UserError(str(exc)) from None
-            self._recorder.describe(stays, {"node": self.get_fully_qualified_name()} | {
-                k: repr(v) for k, v in self._params.values.items()})
-            self.create_timer(p["record_flush_interval"] / 2.0, self._recorder.flush_if_due)
-            self.get_logger().info(f"recording inputs and outputs to {p['record_path']}")
+            self._start_recording(p, stays)
         self.session = MonitorSession(WindMonitor(stays, settings), self, label,
                                       p["hardware_id"])
         self._create_outputs(stays)
@@ -114,10 +131,42 @@ class GallopMonitorNode(Node):
         self.add_on_set_parameters_callback(self._validate_change)
         self.add_post_set_parameters_callback(self._apply_change)
         self.create_timer(p["diagnostics_period"], self._on_timer)
+        # The node's own statuses run on the steady clock: under sim time without /clock
+        # the ROS-time timer above never fires, and the node must not go dark silently.
+        self._clock_seen = (time.monotonic(), self._now_ns())
+        self.create_timer(p["diagnostics_period"], self._on_steady_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.session.start(self._now_ns())
         names = ", ".join(s.name for s in stays[:5]) + (", ..." if len(stays) > 5 else "")
         self.get_logger().info(f"monitoring {len(stays)} stay(s) ({names}) from "
                                f"{self._speed_topic} and {self._direction_topic}")
+
+    def _start_recording(self, p: dict, stays) -> None:
+        """Open the recording; if it cannot be opened, monitor without it (and say so)."""
+        # Imported here: without recording the node needs no MCAP library.
+        try:
+            import mcap.writer  # noqa: F401
+
+            from .recording import OutputRecorder
+        except ImportError as exc:
+            raise UserError(f"record_path needs the MCAP library ({exc}): pip install "
+                            "mcap, or rosdep key mcap-ros2-support") from None
+        try:
+            # Under sim time the clock reads 0 until /clock arrives: nothing is recorded at
+            # time 0 (the recorder keeps the latest alert for the first valid time). An
+            # existing file is never replaced; a write failure stops only the recording.
+            self._recorder = OutputRecorder(p["record_path"], self.get_namespace(),
+                                            p["record_flush_interval"],
+                                            wait_for_clock=self._sim_time, keep_going=True,
+                                            keep_existing=True)
+        except BagError as exc:
+            self._record_failure = str(exc)
+            self.get_logger().error(f"not recording: {exc}; monitoring goes on")
+            return
+        self._recorder.describe(stays, {"node": self.get_fully_qualified_name()} | {
+            k: repr(v) for k, v in self._params.values.items()})
+        self.create_timer(p["record_flush_interval"] / 2.0, self._recorder.flush_if_due)
+        self.get_logger().info(f"recording inputs and outputs to {self._recorder.path}")
 
     @property
     def monitor(self) -> WindMonitor:
@@ -159,6 +208,13 @@ class GallopMonitorNode(Node):
         return spec.coerce(value)
 
     def _validate_change(self, changed) -> SetParametersResult:
+        for item in changed:
+            if (item.name == "use_sim_time" and item.value is True and not self._sim_time
+                    and self.count_publishers("/clock") == 0):
+                # Accepted, the ROS clock would stop at 0 and every sample be rejected.
+                return SetParametersResult(successful=False, reason=(
+                    "use_sim_time:=true refused: nothing publishes /clock (start the clock "
+                    "source first, e.g. `cable-gallop play --clock`)"))
         ours = {p.name: p.value for p in changed if p.name in parameters.BY_NAME}
         if not ours:
             return SetParametersResult(successful=True)
@@ -169,6 +225,10 @@ class GallopMonitorNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_change(self, changed) -> None:
+        for item in changed:
+            if item.name == "use_sim_time" and isinstance(item.value, bool):
+                self._sim_time = item.value
+                self._clock_seen = (time.monotonic(), self._now_ns())
         ours = {p.name: p.value for p in changed if p.name in parameters.BY_NAME}
         if not ours:
             return
@@ -204,22 +264,64 @@ class GallopMonitorNode(Node):
                          durability=qos_profile_sensor_data.durability,
                          history=qos_profile_sensor_data.history)
         msg_type = INPUT_TYPES[p["input_type"]]
-        # Inputs keep one QoS-event handler: a sensor publishing with incompatible QoS
-        # is an integration fault worth a warning.
-        events = SubscriptionEventCallbacks(incompatible_qos=self._incompatible_input_qos,
-                                            use_default_callbacks=False)
-        self._speed_sub = self.create_subscription(
-            msg_type, p["speed_topic"], self._on_speed, qos, event_callbacks=events, raw=True)
-        self._direction_sub = self.create_subscription(
-            msg_type, p["direction_topic"], self._on_direction, qos, event_callbacks=events,
-            raw=True)
+        # Inputs keep their QoS-event handlers: a sensor publishing with incompatible QoS
+        # or type, or samples lost by the middleware, are integration faults to count.
+        self._transport = dict.fromkeys(TRANSPORT_COUNTERS, 0)
+        self._last_loss_ns = None
+        self._sequence: dict[str, int] = {}
+        self._input_publishers = {"speed": 0, "direction": 0}
+        self._wrong_types: set[tuple[str, str, str, str]] = set()
+
+        def events(role: str) -> SubscriptionEventCallbacks:
+            return SubscriptionEventCallbacks(
+                incompatible_qos=self._incompatible_input_qos,
+                message_lost=self._input_lost,
+                matched=lambda event: self._input_matched(role, event),
+                use_default_callbacks=False)
+
+        try:
+            self._speed_sub = self.create_subscription(
+                msg_type, p["speed_topic"], self._on_speed, qos,
+                event_callbacks=events("speed"), raw=True)
+            self._direction_sub = self.create_subscription(
+                msg_type, p["direction_topic"], self._on_direction, qos,
+                event_callbacks=events("direction"), raw=True)
+        except (InvalidTopicNameException, ValueError) as exc:
+            raise ParameterError(f"speed_topic or direction_topic is not a valid topic name: "
+                                 f"{str(exc).splitlines()[0]}") from None
         self._speed_topic = self._speed_sub.topic_name
         self._direction_topic = self._direction_sub.topic_name
 
     def _incompatible_input_qos(self, event) -> None:
+        self._transport["incompatible QoS"] += event.total_count_change
         self.get_logger().warning(
             "a wind publisher offers QoS incompatible with the monitor's best-effort inputs "
             f"(policy {event.last_policy_kind}); its messages are not received")
+
+    def _check_input_types(self) -> None:
+        """Count the wind publishers of another type than input_type, from the ROS graph
+        (not every middleware reports an incompatible-type event); warn once for each."""
+        wrong = set()
+        for topic in (self._speed_topic, self._direction_topic):
+            for info in self.get_publishers_info_by_topic(topic):
+                if info.topic_type != self._input_type:
+                    wrong.add((topic, info.node_namespace, info.node_name, info.topic_type))
+        for topic, namespace, name, kind in sorted(wrong - self._wrong_types):
+            self.get_logger().warning(
+                f"{namespace.rstrip('/')}/{name} publishes {kind} on {topic}: another message "
+                f"type than input_type {self._input_type}; its messages are not received")
+        self._wrong_types = wrong
+        self._transport[WRONG_TYPE] = len(wrong)
+
+    def _input_matched(self, role: str, event) -> None:
+        # Sequence numbers are per publisher and messages do not say whose they are:
+        # gaps are counted only while one publisher feeds the topic.
+        self._input_publishers[role] = event.current_count
+        self._sequence.pop(role, None)
+
+    def _input_lost(self, event) -> None:
+        self._transport[LOST_REPORTED] += event.total_count_change
+        self._last_loss_ns = time.monotonic_ns()
 
     def destroy_node(self) -> None:
         if self._recorder is not None:
@@ -232,6 +334,9 @@ class GallopMonitorNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _decode(self, topic: str, data: bytes, t_ns: int) -> float | None:
+        if self._sim_time and t_ns <= 0:
+            self.monitor.reject(t_ns, "no_clock")  # no time to judge it at: /clock missing
+            return None
         if self._recorder is not None:
             self._recorder.record_input(topic, self._input_type, data, t_ns)
         try:
@@ -240,40 +345,96 @@ class GallopMonitorNode(Node):
             self.monitor.reject(t_ns, "malformed")
             return None
 
-    def _on_direction(self, data: bytes) -> None:
+    def _count_gap(self, role: str, info: dict) -> None:
+        """Samples lost between the publisher and the monitor (on the way, or dropped by
+        the full input queue), from the publisher's sequence numbers. Counted while the
+        topic has one publisher; a number that does not rise (a restarted publisher)
+        starts afresh rather than guessing."""
+        number = info.get("publication_sequence_number")
+        if number is None or self._input_publishers[role] != 1:
+            return
+        last = self._sequence.get(role)
+        if last is not None and number > last + 1:
+            self._transport[LOST_GAPS] += number - last - 1
+            self._last_loss_ns = time.monotonic_ns()
+        self._sequence[role] = number
+
+    def _handle(self, topic: str, data: bytes, info: dict) -> None:
+        role = "speed" if topic == self._speed_topic else "direction"
+        self._count_gap(role, info)
+        self._transport[RECEIVED_SPEED if role == "speed" else RECEIVED_DIRECTION] += 1
         t_ns = self._now_ns()
-        value = self._decode(self._direction_topic, data, t_ns)
-        if value is not None:
+        value = self._decode(topic, data, t_ns)
+        if value is None:
+            return
+        if role == "speed":
+            self.session.on_speed(t_ns, value)
+        else:
             self.session.on_direction(t_ns, value)
 
-    def _handle_speed(self, data: bytes) -> None:
-        t_ns = self._now_ns()
-        value = self._decode(self._speed_topic, data, t_ns)
-        if value is not None:
-            self.session.on_speed(t_ns, value)
+    def _take_backlog(self, topic: str, subscription, batch: list) -> None:
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(subscription.msg_type, True)):
+                batch.append((taken[1].get("received_timestamp") or 0, topic, *taken))
 
-    def _drain(self, subscription, handler) -> None:
-        """Handle every message already queued on ``subscription``.
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Handle a wind message and everything already queued on both inputs, in the
+        order the middleware received them.
 
         Under load the executor pays its wait-set cost once per message; taking the
-        backlog in one go saves those iterations. Each topic keeps its order; across
-        the two, queued directions are handled before queued speeds (the recording
-        keeps the order the monitor saw, so replays stay exact).
+        backlog in one go saves those iterations, and sorting it by receive time keeps a
+        speed paired with the direction that arrived before it (the recording keeps the
+        order the monitor saw, so replays stay exact).
         """
-        with subscription.handle:
-            while True:
-                taken = subscription.handle.take_message(subscription.msg_type, True)
-                if taken is None:
-                    return
-                handler(taken[0])
+        batch = [(info.get("received_timestamp") or 0, topic, data, info)]
+        self._take_backlog(self._speed_topic, self._speed_sub, batch)
+        self._take_backlog(self._direction_topic, self._direction_sub, batch)
+        batch.sort(key=lambda item: item[0])  # stable: equal times keep their order
+        for _, name, payload, message_info in batch:
+            self._handle(name, payload, message_info)
 
-    def _on_speed(self, data: bytes) -> None:
-        self._handle_speed(data)
-        self._drain(self._direction_sub, self._on_direction)
-        self._drain(self._speed_sub, self._handle_speed)
+    def _on_speed(self, data: bytes, info) -> None:
+        self._on_message(self._speed_topic, data, info)
+
+    def _on_direction(self, data: bytes, info) -> None:
+        self._on_message(self._direction_topic, data, info)
 
     def _on_timer(self) -> None:
         self.session.tick(self._now_ns())
+
+    def _on_steady_timer(self) -> None:
+        """The node's own statuses (transport, recorder, clock), on the steady clock."""
+        self._check_input_types()
+        statuses = [transport_status(
+            self._label, self.session.hardware_id, self._transport,
+            self._last_loss_ns is not None
+            and time.monotonic_ns() - self._last_loss_ns < self.monitor.settings.stale_timeout
+            * 1e9)]
+        if self._recorder is not None or self._record_failure is not None:
+            failure = self._record_failure or self._recorder.failure
+            if failure is not None and self._record_failure is None:
+                self._record_failure = failure
+                self.get_logger().error(f"{failure}: recording stopped, monitoring goes on")
+            path = str(self._recorder.path if self._recorder is not None
+                       else self._params.values["record_path"])
+            statuses.append(recorder_status(self._label, path, self._record_failure))
+        if self._sim_time:
+            now = self._now_ns()
+            wall, last = self._clock_seen
+            if now != last:
+                self._clock_seen = (time.monotonic(), now)
+                stalled = None
+            else:
+                stalled = time.monotonic() - wall
+                if stalled < self.monitor.settings.stale_timeout:
+                    stalled = None
+                else:
+                    self.get_logger().warning(
+                        f"use_sim_time is true but /clock has not advanced for "
+                        f"{stalled:.0f} s", throttle_duration_sec=30.0)
+            statuses.append(clock_status(self._label, stalled,
+                                         self.monitor.stats.rejected["no_clock"]))
+        self._diagnostics.publish(self._diagnostic_array(statuses, self._now_ns()))
 
     # -- outputs (the session's Outputs) --------------------------------------
 
@@ -302,7 +463,8 @@ class GallopMonitorNode(Node):
         if self._recorder is not None:
             self._recorder.record_alert(text, t_ns)
 
-    def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
+    @staticmethod
+    def _diagnostic_array(array: list[Status], t_ns: int) -> DiagnosticArray:
         msg = DiagnosticArray()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         msg.status = [
@@ -310,34 +472,42 @@ class GallopMonitorNode(Node):
                              hardware_id=s.hardware_id,
                              values=[KeyValue(key=k, value=v) for k, v in s.values])
             for s in array]
-        self._diagnostics.publish(msg)
+        return msg
+
+    def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
+        self._diagnostics.publish(self._diagnostic_array(array, t_ns))
         if self._recorder is not None:
             self._recorder.record_diagnostics(array, t_ns)
             self._recorder.flush_if_due()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``gallop_monitor`` (``ros2 run cable_gallop_ros gallop_monitor``)."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - rcl refuses bad --ros-args (e.g. a bad file)
-        print(f"{NODE_NAME}: error: cannot start: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
+    """Entry point of ``gallop_monitor`` (``ros2 run cable_gallop_ros gallop_monitor``).
+
+    Exit status 0 after SIGINT or SIGTERM (the recording closed), 2 for a user error
+    (one line on stderr).
+    """
     node = None
-    status = 0
     try:
-        node = GallopMonitorNode()
-        rclpy.spin(node)
+        with ros_process(sys.argv if args is None else args) as stop:
+            node = GallopMonitorNode()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                while not stop():
+                    executor.spin_once(timeout_sec=STOP_POLL)
+            except ExternalShutdownException:
+                pass  # the context was shut down from elsewhere: end as after a signal
+            node.get_logger().info(f"stopping ({stop.signal_name or 'shutdown'})")
+            node.destroy_node()
+            node = None
     except UserError as exc:
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        return 2
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return 0
 
 
 if __name__ == "__main__":

@@ -78,6 +78,8 @@ class Parameter:
         if self.kind is bool:
             return None if isinstance(value, bool) else f"{label} must be true or false"
         if self.kind is list:
+            if value is None:  # rcl reads an empty list `[]` as "not set"
+                return f"{label} is empty or not set: give a list of strings"
             if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
                 return f"{label} must be a list of strings, got {value!r}"
             return None
@@ -158,8 +160,8 @@ SCHEMA: tuple[Parameter, ...] = (
     _p("max_input_rate", float, 200.0, "largest sustained rate of one sensor", "Hz",
        0.1, 10000.0),
     _p("speed_limit", float, 100.0, "readings above are rejected", "m/s", 1.0, 200.0),
-    _p("not_assessed_level", str, "WARN", "diagnostic level shown for NOT_ASSESSED",
-       choices=("OK", "WARN")),
+    _p("not_assessed_level", str, "OK", "diagnostic level shown for NOT_ASSESSED (visible "
+       "in the status message either way)", choices=("OK", "WARN")),
     _p("speed_conversion", str, "factor", "how V is obtained from the reading",
        choices=("factor", "profile"), section="conversion"),
     _p("speed_factor", float, 1.0, "V / reading with speed_conversion factor", "",
@@ -174,8 +176,10 @@ SCHEMA: tuple[Parameter, ...] = (
 
 #: Parameters of each stay, declared as ``stays.<stay>.<name>``.
 STAY_SCHEMA: tuple[Parameter, ...] = (
-    _p("model_file", str, "", "model file from `cable-gallop precompute` (relative to "
-       "the working directory unless absolute)", read_only=True, section="stay"),
+    _p("model_file", str, "", "model file from `cable-gallop precompute`; '' = build the "
+       "model from cable_file", read_only=True, section="stay"),
+    _p("cable_file", str, "", "cable description (YAML) whose model is built at start and "
+       "cached, used when model_file is ''", read_only=True, section="stay"),
     _p("chord_bearing_deg", float, -1.0, "plan bearing of the chord from its first to its "
        "second end; -1 = the model file's", "deg", -1.0, 360.0, read_only=True,
        section="stay"),
@@ -284,7 +288,8 @@ class NodeParameters:
 
     Attributes:
         values: every node parameter (not per stay), validated.
-        stays: stay name -> its parameters (model_file, chord_bearing_deg, lower_end).
+        stays: stay name -> its parameters (model_file, cable_file, chord_bearing_deg,
+            lower_end).
         source: the params file.
     """
 
@@ -358,8 +363,8 @@ def load_parameters_file(path: str | Path) -> NodeParameters:
     result = NodeParameters(values, stays, str(path))
     for name in result.stay_names:
         if name not in stays:
-            raise ParameterError(f"{path}: stay {name} has no parameters "
-                                 f"(stays.{name}.model_file is required)")
+            raise ParameterError(f"{path}: stay {name} has no parameters (set "
+                                 f"stays.{name}.model_file or stays.{name}.cable_file)")
     return result
 
 

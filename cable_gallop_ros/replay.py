@@ -26,7 +26,7 @@ import numpy as np
 
 from . import parameters
 from .archive_stats import ExceedanceAccumulator
-from .bag import BagError, ReadReport, decode_scalar, read_bag, summary_topics
+from .bag import BagError, ReadReport, bag_size, decode_scalar, read_bag, summary_topics
 from .errors import UserError
 from .model_file import load_model
 from .monitor import (
@@ -51,7 +51,7 @@ WIND_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
 CSV_FIELDS = (
     "time_s", "stay", "level", "reference_speed", "direction_deg", "direction_sigma_deg",
     "theta_deg", "alpha_deg", "beta_deg", "critical_speed", "margin", "utilization",
-    "least_margin", "peak_utilization", "damping_ratio", "assessed",
+    "least_margin", "peak_utilization", "damping_ratio", "assessed", "coefficient_set",
 )
 
 
@@ -154,13 +154,19 @@ def find_wind_topics(topics: dict[str, str], speed_topic: str | None,
 
 
 def _topics_of(path: Path) -> dict[str, str]:
-    """Topic -> type of a bag: from its summary, or by reading it (no summary)."""
+    """Topic -> type of a bag: from its summary, or by reading it (no summary).
+
+    Raises:
+        BagError: a bag in which no channel is readable, naming the damage found.
+    """
     topics = summary_topics(path)
     if topics:
         return topics
     report = ReadReport()
     for _ in read_bag(path, report, topics=set()):
         pass
+    if not report.topics and report.losses():
+        raise BagError(f"{path}: no readable channel ({'; '.join(report.losses())})")
     return report.topics
 
 
@@ -269,11 +275,11 @@ def _close_summary(summary: ReplaySummary, level_since: dict[str, tuple[Level, i
 
 
 def _csv_row(t_ns: int, stay: str, level: str, numbers: list[float],
-             assessed: bool) -> list[str]:
+             assessed: bool, coefficient_set: str) -> list[str]:
     """One CSV row (CSV_FIELDS): time [s], stay, level, the numbers from reference_speed
-    to damping_ratio (angles already in degrees), assessed."""
+    to damping_ratio (angles already in degrees), assessed, the deciding set's name."""
     return [f"{t_ns / 1e9:.9f}", stay, level, *map(repr, numbers),
-            "true" if assessed else "false"]
+            "true" if assessed else "false", coefficient_set]
 
 
 class _ReplayOutputs:
@@ -319,7 +325,7 @@ class _ReplayOutputs:
                     wind.reference_speed, deg(wind.direction_from), deg(wind.direction_sigma),
                     deg(r.theta), deg(r.alpha), deg(r.beta), r.critical_speed, r.margin,
                     r.utilization, r.least_margin, r.peak_utilization, r.damping_ratio],
-                    r.assessed))
+                    r.assessed, r.coefficient_set))
         if self.recorder:
             self.recorder.record_update(update)
 
@@ -406,7 +412,7 @@ def replay_bag(
     node_label = naming.node_label(namespace)
     session = MonitorSession(monitor, outputs, node_label, naming.hardware_id)
     report = ReadReport()
-    total = bag.stat().st_size
+    total = bag_size(bag)
     period_ns = int(round(naming.period * NS_PER_S))
     wanted = {speed_topic, direction_topic}
     if topics.get(DIAGNOSTICS_TOPIC) == "diagnostic_msgs/msg/DiagnosticArray":
@@ -507,17 +513,18 @@ def _csv_rows(out: BlockOutput, stays: list[StaySpec]) -> list[list[str]]:
     wind = out.wind
     deg = 180.0 / math.pi  # math.degrees' factor
     columns = []
-    for arrays in out.stays:
+    for stay, arrays in zip(stays, out.stays):
         m = arrays.margin
         numbers = [wind.reference_speed, wind.direction_from * deg,
                    wind.direction_sigma * deg, arrays.theta * deg, m["alpha"] * deg,
                    m["beta"] * deg, m["critical_speed"], m["margin"], m["utilization"],
                    arrays.least_margin, arrays.peak_utilization, m["damping_ratio"]]
         columns.append(([Level(x).name for x in arrays.level.tolist()],
-                        list(zip(*(x.tolist() for x in numbers))), m["assessed"].tolist()))
-    return [_csv_row(t, stay.name, levels[k], list(numbers[k]), assessed[k])
+                        list(zip(*(x.tolist() for x in numbers))), m["assessed"].tolist(),
+                        list(map(stay.evaluator.set_name, m["set_index"].tolist()))))
+    return [_csv_row(t, stay.name, levels[k], list(numbers[k]), assessed[k], sets[k])
             for k, t in enumerate(wind.time.tolist())
-            for stay, (levels, numbers, assessed) in zip(stays, columns)]
+            for stay, (levels, numbers, assessed, sets) in zip(stays, columns)]
 
 
 def _replay_vector(bag: Path, summary: ReplaySummary, stays: list[StaySpec],
@@ -601,7 +608,7 @@ def read_replay_csv(path: str | Path) -> dict:
         if tuple(header) != CSV_FIELDS:
             raise BagError(f"{path} is not a replay CSV (columns {header})")
         columns = list(zip(*reader)) or [()] * len(header)
-    text = {"stay", "level", "assessed"}
+    text = {"stay", "level", "assessed", "coefficient_set"}
     return {name: np.array(col, dtype=object if name in text else float)
             for name, col in zip(header, columns)}
 

@@ -1,5 +1,12 @@
-"""Shared fixtures: the paper's seed stay (case 2C), its modes and its precomputed model."""
+"""Shared fixtures: the paper's seed stay (case 2C), its modes and its precomputed model.
 
+The shipped cable file uses two coefficient sets: the calibrated one where it is valid
+and a generic smooth cylinder everywhere else, so every direction is assessed. The
+``seed_only`` fixtures keep the calibrated set alone, for tests of what happens outside
+every set's validity.
+"""
+
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -54,3 +61,51 @@ def model_path(seed_model, tmp_path_factory):
 def loaded_model(model_path):
     """The seed stay's model as loaded back from its file."""
     return model_file.load_model(model_path)
+
+
+@pytest.fixture(scope="session")
+def seed_only_config(seed_config):
+    """The seed stay with its calibrated coefficient set only (most directions are then
+    outside every set's validity)."""
+    return dataclasses.replace(seed_config, aero_sets=(seed_config.aero,),
+                               aero_paths=(seed_config.aero_path,))
+
+
+@pytest.fixture(scope="session")
+def seed_only_model(seed_only_config):
+    """The precomputed model of :func:`seed_only_config`."""
+    return precompute.build_model(seed_only_config)
+
+
+@pytest.fixture(scope="session")
+def table_reader():
+    """read(table, inclination, theta) -> V_cr [m/s] and damping(table, inclination, theta,
+    speed): a direction table read through the package's one lookup (margin), at any real
+    wind angle [rad], float or array in, same kind out."""
+    import numpy as np
+
+    from cable_gallop_ros.margin import MarginEvaluator
+    from cable_gallop_ros.mechanics.angles import wrap_two_pi
+
+    evaluators = {}
+
+    def evaluator(table, inclination):
+        key = (id(table), inclination)
+        if key not in evaluators:
+            evaluators[key] = (table, MarginEvaluator.for_table(table, inclination))
+        return evaluators[key][1]
+
+    def read(table, inclination, theta):
+        ev = evaluator(table, inclination)
+        wrapped = wrap_two_pi(np.asarray(theta, dtype=float))
+        values = np.array([ev.critical_speed_at(float(t)) for t in wrapped.ravel()])
+        return float(values[0]) if np.ndim(theta) == 0 else values.reshape(np.shape(theta))
+
+    def damping(table, inclination, theta, speed):
+        ev = evaluator(table, inclination)
+        out = ev.evaluate_batch(wrap_two_pi(np.asarray(theta, dtype=float)),
+                                np.asarray(speed, dtype=float))["damping_ratio"]
+        return float(out) if np.ndim(out) == 0 else out
+
+    read.damping = damping
+    return read

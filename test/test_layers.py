@@ -13,25 +13,26 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 
 LAYERS = [
     # the package itself (its __version__) and the one base error
-    "", "errors", "package_data",
+    "", "errors", "files", "package_data",
     # pure numerics
     "mechanics", "mechanics.angles", "mechanics.wind_profile", "mechanics.catenary",
-    "mechanics.modes", "mechanics.galerkin", "mechanics.aero", "mechanics.stability",
+    "mechanics.modes", "mechanics.galerkin", "mechanics.coefficients", "mechanics.aero",
+    "mechanics.stability",
     "mechanics.directions", "mechanics.calibration",
     # files and the built model
-    "config", "model_file", "precompute",
+    "config", "model_file", "precompute", "model_cache",
     # one margin arithmetic
     "margin",
     # parameters, monitor, statuses, the session and the stays
     "parameters", "monitor", "vector_monitor", "status", "session", "stays",
     # bags and the one recorder
-    "bag", "bag_arrays", "recording", "wind_source",
+    "bag", "bag_arrays", "interfaces", "recording", "wind_source",
     # offline replay over arrays (below replay, which chooses it); archive statistics
     "vector_replay", "archive_stats",
     # offline replay, figures
     "replay", "archive", "plots",
     # ROS shells
-    "ros_tools", "node",
+    "ros_process", "ros_tools", "node",
     # the command line
     "cli.common", "cli.model_commands", "cli.bag_commands", "cli.figure_commands",
     "cli.ros_commands", "cli", "cli.__main__",

@@ -82,13 +82,17 @@ def test_start_offset_skips_the_bag_start_and_rate_speeds_it_up(ros, bag):
     assert "no_such_pkg/msg/Thing" in result["skipped_types"]["/play/thing"]
 
 
-def test_clock_follows_the_bag_log_times(ros, bag):
-    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=10.0,
-                                         publish_clock=True)
+def test_clock_runs_steadily_through_the_bag_and_stamps_every_message(ros, bag):
+    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=2.0,
+                                         clock_rate=40.0)
     assert result["published"] == 20
-    expected = {T0 + k * 100_000_000 for k in range(20)}
-    assert clocks and set(clocks) <= expected
-    assert clocks == sorted(clocks)
+    message_times = {T0 + k * 100_000_000 for k in range(20)}
+    assert message_times <= set(clocks)  # /clock with each message
+    assert clocks == sorted(clocks) and T0 <= clocks[0] and clocks[-1] == max(message_times)
+    # ... and at 40 Hz of wall time in between: 1.9 s of bag at 2x is ~0.95 s, so about
+    # 38 ticks besides the 20 message stamps (loose bounds: a shared machine).
+    between = [c for c in clocks if c not in message_times]
+    assert 20 <= len(between) <= 60, len(between)
 
 
 def test_loop_starts_again_until_stopped(ros, bag):
@@ -138,3 +142,29 @@ def test_player_offers_the_recorded_qos(ros, tmp_path):
     node.destroy_node()
     thread.join(timeout=5.0)
     assert received[:1] == ["first state"]
+
+
+@pytest.mark.parametrize("options, words", [
+    ({"topics": {"/no/such/topic"}}, "the bag has no topic /no/such/topic"),
+    ({"start_offset": 100.0}, "start offset 100 s is past the end"),
+    ({"start_offset": 100.0, "loop": True}, "start offset 100 s is past the end"),
+    ({"topics": {"/play/thing"}}, "no selected topic has a message type installed"),
+])
+def test_a_selection_that_plays_nothing_says_why(ros, bag, options, words):
+    said: list[str] = []
+    result = play_bag(bag, echo=said.append, **options)  # a loop ends too: nothing to play
+    assert result["published"] == 0
+    assert len(result["warnings"]) == 1 and words in result["warnings"][0]
+    assert any(line.startswith("# warning: nothing played") for line in said)
+
+
+def test_play_command_prints_the_warning(ros, bag):
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "cable_gallop_ros.cli", "play", str(bag),
+                             "--start-offset", "50", "--clock"], capture_output=True,
+                            text=True, timeout=60, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "warning: nothing played: the start offset 50 s" in result.stderr
+    assert "published 0 messages" in result.stderr

@@ -1,4 +1,4 @@
-"""Bag commands without ROS: synth-wind, replay (argument parsing and printing)."""
+"""Bag commands without ROS: synth-wind, replay, recover (argument parsing and printing)."""
 
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ from ..archive import (
     merge,
     replay_archive,
 )
+from ..bag import recover_bag
+from ..files import check_outputs
 from ..replay import ENGINES, dumps, replay_bag, replay_setup, summary_text
 from ..wind_source import BAG_PRESETS, write_recipe_bag
 from .common import CommandLineError, archive_progress_printer, progress_printer
@@ -63,6 +65,9 @@ def run_archive(args: argparse.Namespace, setup, label: str = "replay"):
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    check_outputs({"--csv": args.csv, "--mcap": args.mcap},
+                  [*archive_files(args.bag), *([args.params] if args.params else []),
+                   *([args.model] if args.model else [])])
     setup = setup_from_args(args)
     other = compare_setup_from_args(args)
     single = (len(args.bag) == 1 and Path(args.bag[0]).is_file() and other is None
@@ -94,6 +99,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
                          progress=progress_printer("replay"), naming=setup.naming,
                          engine=args.engine)
     print(dumps(summary) if args.json else summary_text(summary))
+    return 0
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    report = recover_bag(args.bag, args.output, args.compression)
+    print(f"recovered {report.messages} messages on {len(report.topics)} topics from "
+          f"{args.bag} into {args.output}", file=sys.stderr)
+    for loss in report.losses():
+        print(f"not recovered: {loss}", file=sys.stderr)
     return 0
 
 
@@ -145,8 +159,8 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=cmd_synth_wind)
 
     p = sub.add_parser("replay", help="run the monitor offline over bags, fast")
-    p.add_argument("bag", nargs="+", help="MCAP bags with wind speed and direction, folders "
-                   "of them, rosbag2 bag directories")
+    p.add_argument("bag", nargs="+", help="MCAP files or rosbag2 folders with wind speed and "
+                   "direction, folders of them")
     add_replay_options(p)
     add_archive_options(p)
     p.add_argument("--csv", help="one bag: write margins and levels per update to this CSV")
@@ -159,3 +173,10 @@ def add_parsers(sub) -> None:
                    "wind sector and speed bin) to this CSV")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("recover", help="rewrite a crashed or damaged recording as a "
+                       "complete, indexed MCAP file")
+    p.add_argument("bag", help="MCAP file or rosbag2 folder, e.g. cut short by kill -9")
+    p.add_argument("-o", "--output", required=True, help="the MCAP file to write")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    p.set_defaults(func=cmd_recover)

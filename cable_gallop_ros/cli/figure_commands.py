@@ -82,7 +82,7 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("report", help="self-contained HTML report of a replay: one bag's "
                        "timeline, or an archive's statistics")
-    p.add_argument("bag", nargs="+", help="MCAP bags, folders of them, rosbag2 directories")
+    p.add_argument("bag", nargs="+", help="MCAP files or rosbag2 folders, folders of them")
     add_replay_options(p, model_required=True)
     add_archive_options(p)
     p.add_argument("--compare", metavar="PARAMS_B",

@@ -12,7 +12,9 @@ import numpy as np
 import yaml
 
 from ..config import aero_to_yaml_dict, load_cable
+from ..files import check_outputs
 from ..margin import MarginEvaluator
+from ..mechanics.aero import reynolds_number
 from ..mechanics.angles import direction_from_theta
 from ..mechanics.calibration import COEFFICIENT_NAMES, OnsetTarget
 from ..mechanics.galerkin import parse_mode_labels
@@ -21,9 +23,13 @@ from ..precompute import (
     ROOT_CHOICES,
     build_model,
     calibrate_set,
+    compare_coefficient_sets,
     critical_mode_summary,
     precompute_summary,
+    require,
     stability_at,
+    windows_json,
+    with_aero_sets,
 )
 from .common import (
     CommandLineError,
@@ -51,7 +57,10 @@ def _modes(text: str | None) -> list[str] | None:
 
 
 def cmd_precompute(args: argparse.Namespace) -> int:
-    config = load_cable(args.cable)
+    config = load_cable(args.cable, with_aero=not args.aero)
+    if args.aero:
+        config = with_aero_sets(config, args.aero)
+    check_outputs({"-o": args.output}, [args.cable, *config.aero_paths])
     started = time.perf_counter()
     model = build_model(config, _modes(args.modes), progress=progress_printer("direction table"))
     elapsed = time.perf_counter() - started
@@ -76,7 +85,7 @@ def cmd_precompute(args: argparse.Namespace) -> int:
         f"{k} {v:.4f}" for k, v in summary["frequencies_hz"].items()))
     dp = model.design_point
     print(f"  design wind theta = {dp['theta_deg']:.2f} deg: alpha = {dp['alpha_deg']:.2f} deg, "
-          f"beta = {dp['beta_deg']:.2f} deg")
+          f"beta = {dp['beta_deg']:.2f} deg, coefficient set {dp['coefficient_set'] or 'none'}")
     if not dp["assessed"]:
         print("  design wind outside the aerodynamic data's validity: no critical speeds")
     else:
@@ -87,10 +96,12 @@ def cmd_precompute(args: argparse.Namespace) -> int:
             print(f"    {'+'.join(case['modes']):<16} {text}")
     table = summary["direction_table"]
     least = ("none below the search limit" if table["least_V_cr"] is None else
-             f"{table['least_V_cr']:.3f} m/s at {table['least_V_cr_direction_deg']:.1f} deg "
-             "(from)")
-    print(f"  direction table: {table['nodes']} directions at {table['step_deg']:g} deg, "
-          f"{table['assessed']} assessed; least V_cr {least}")
+             f"{table['least_V_cr']:.3f} m/s from "
+             + ", ".join(f"{d:.1f}" for d in table["least_V_cr_directions_deg"]) + " deg")
+    sets = ", ".join(f"{name} {share:.1%}" for name, share in table["set_fractions"].items())
+    print(f"  direction table: {table['nodes']} nodes over theta_r 0-90 deg "
+          f"({table['double_nodes']} jumps), {table['assessed_fraction']:.1%} of the circle "
+          f"assessed ({sets}); least V_cr {least}")
     print(f"  precompute took {elapsed:.2f} s")
     return 0
 
@@ -104,10 +115,17 @@ def cmd_margin(args: argparse.Namespace) -> int:
     speed = finite_number(args.speed, "--speed", low=0.0)
     theta = theta_of(args, model.chord_bearing)
     result = MarginEvaluator(model).evaluate(theta, speed)
+    here = stability_at(model, theta)
+    search = None if here.problem is None else here.problem.checked_onsets(
+        model.table.max_speed)
+    nu = None if here.coefficients is None else here.coefficients.viscosity(
+        model.kinematic_viscosity)
     out = {
         "model_id": model.model_id,
         "speed": speed,
         "wind_speed_at_cable": speed * model.speed_factor,
+        "reynolds": None if nu is None else reynolds_number(
+            speed * model.speed_factor, model.diameter, nu),
         "theta_deg": math.degrees(result.theta),
         "direction_deg": math.degrees(direction_from_theta(result.theta, model.chord_bearing)),
         "alpha_deg": math.degrees(result.alpha),
@@ -118,6 +136,8 @@ def cmd_margin(args: argparse.Namespace) -> int:
         "damping_ratio": result.damping_ratio,
         "assessed": result.assessed,
         "reason": result.reason,
+        "coefficient_set": result.coefficient_set,
+        "unstable_windows": windows_json(search),
     }
     if args.json:
         emit_json(out)
@@ -161,7 +181,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     theta = theta_of(args, model.chord_bearing)
     speeds = parse_speeds(args.speeds)
     here = stability_at(model, theta, _modes(args.modes))
-    problem = here.require()
+    problem = require(here)
     values = problem.eigenvalues(speeds)
     order = np.argsort(-values.real, axis=1, kind="stable")
     values = np.take_along_axis(values, order, axis=1)
@@ -240,6 +260,7 @@ def _parse_targets(items: list[str]) -> list[OnsetTarget]:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     config = load_cable(args.cable, with_aero=False)
+    check_outputs({"-o": args.output}, [args.cable])
     theta = theta_of(args, config.chord_bearing)
     fixed = _parse_assignments(args.fix or [], "--fix")
     unknowns = [x.strip() for x in args.solve.split(",") if x.strip()]
@@ -293,6 +314,51 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------
+# aero-compare
+
+
+def _speed_text(value) -> str:
+    return "none" if value == math.inf else f"{value:.2f}"
+
+
+def cmd_aero_compare(args: argparse.Namespace) -> int:
+    config = load_cable(args.cable, with_aero=not args.aero)
+    if args.aero:
+        config = with_aero_sets(config, args.aero)
+    try:
+        thetas = [float(x) for x in args.theta_list.split(",")] if args.theta_list else None
+    except ValueError:
+        raise CommandLineError(f"--thetas must be degrees separated by commas, got "
+                               f"{args.theta_list!r}") from None
+    rows = compare_coefficient_sets(config, *([thetas] if thetas else []))
+    names = [s.name for s in config.aero_sets]
+    if args.json:
+        emit_json({"cable": config.name, "coefficient_sets": names, "rows": rows})
+        return 0
+    print(f"V_cr [m/s] of each coefficient set alone, {config.name}; 'no Re': the Reynolds "
+          "term of the damping dropped; - : set not valid there")
+    header = "| theta_r [deg] | beta [deg] | " + " | ".join(
+        f"{n} | {n} no Re | dV_cr(Re)" for n in names)
+    if len(names) == 2:
+        header += f" | {names[0]} - {names[1]}"
+    print(header + " |")
+    print("|" + "---|" * (2 + 3 * len(names) + (len(names) == 2)))
+    for row in rows:
+        cells = [f"{row['theta_deg']:g}", f"{row['beta_deg']:.2f}"]
+        for name in names:
+            got = row["sets"][name]
+            cells += ["-"] * 3 if got is None else [
+                _speed_text(got["V_cr"]), _speed_text(got["V_cr_without_re"]),
+                f"{got['delta_re']:+.2f}"]
+        if len(names) == 2:
+            a, b = (row["sets"][n] for n in names)
+            both = a is not None and b is not None and math.isfinite(a["V_cr"] - b["V_cr"])
+            cells.append(f"{a['V_cr'] - b['V_cr']:+.2f}" if both else "-")
+        print("| " + " | ".join(cells) + " |")
+    return 0
+
+
+# ---------------------------------------------------------------------------
 # parsers
 
 
@@ -302,6 +368,9 @@ def add_parsers(sub) -> None:
     p.add_argument("cable", help="cable description (YAML)")
     p.add_argument("-o", "--output", required=True, help="model file to write (JSON)")
     p.add_argument("--modes", help="mode set, e.g. v1,v2,w1,w2 (default: the cable file's)")
+    p.add_argument("--aero", action="append", metavar="AERO.yaml",
+                   help="coefficient set(s) instead of the cable file's, in priority order "
+                   "(repeat the option)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_precompute)
 
@@ -320,6 +389,16 @@ def add_parsers(sub) -> None:
     add_direction_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("aero-compare", help="V_cr of each coefficient set alone, with and "
+                       "without the Reynolds term, over the wind rose")
+    p.add_argument("cable", help="cable description (YAML)")
+    p.add_argument("--aero", action="append", metavar="AERO.yaml",
+                   help="coefficient set(s) instead of the cable file's (repeat)")
+    p.add_argument("--thetas", dest="theta_list",
+                   help="reduced wind angles theta_r [deg], comma-separated")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_aero_compare)
 
     p = sub.add_parser("calibrate", help="solve aerodynamic coefficients from onset speeds")
     p.add_argument("cable", help="cable description (YAML); its aero reference may be absent")
