@@ -706,19 +706,9 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
         BagError: missing, empty or non-MCAP file, a folder that is not a bag.
     """
     report = report if report is not None else ReadReport()
-    files = bag_files(path)
-    for file in files:
-        _open_bag(file).close()  # refuse a bad file before yielding anything
     last_time = -1
-    complete = []
-    base = 0
-    for file in files:
-        report.files.append(str(file))
-        label = f"{file.name}: " if len(files) > 1 else ""
-        last_time = yield from _read_file(file, report, topics, last_time, label, complete,
-                                          base)
-        base += file.stat().st_size
-    report.summary = len(complete) == len(files)
+    for scan in scan_bag(path, report):
+        last_time = yield from _read_file(scan, topics, last_time)
 
 
 def bag_size(path: str | Path) -> int:
@@ -726,95 +716,156 @@ def bag_size(path: str | Path) -> int:
     return sum(file.stat().st_size for file in bag_files(path))
 
 
-def _read_file(path: Path, report: ReadReport, topics: set[str] | None, last_time: int,
-               label: str, complete: list, base: int):
-    """The messages of one MCAP file (see :func:`read_bag`); returns the last log time.
-    Appends ``path`` to ``complete`` when the file has its summary; ``base`` is the size
-    of the bag's files before this one (``bytes_read`` counts across files)."""
-    stream = _open_bag(path)
-    # Schemas and channels are written once, in the first chunk that uses them; the
-    # summary repeats them, so a damaged first chunk does not orphan later messages.
-    schemas, channel_info = _summary_definitions(stream)
-    channels = {k: (topic, type_name) for k, (topic, type_name, _) in channel_info.items()}
-    for name, encoding, data in schemas.values():
-        report.schemas.setdefault(name, (encoding, data))
-    for topic, type_name, metadata in channel_info.values():
-        report._channel_seen(topic, type_name, metadata)
-    schema_names = {k: v[0] for k, v in schemas.items()}
+def _record_items(buf: bytes) -> list:
+    """:func:`_chunk_records` of a buffer, parsed whole before any of it is used."""
+    return list(_chunk_records(buf))
 
-    def define_schema(schema_id, name, encoding, data) -> None:
-        schema_names[schema_id] = name
-        report.schemas.setdefault(name, (encoding, bytes(data)))
 
-    def define_channel(channel_id, schema_id, topic, metadata) -> None:
-        channels[channel_id] = (topic, schema_names.get(schema_id, ""))
-        report._channel_seen(topic, channels[channel_id][1], metadata)
+class FileScan:
+    """One MCAP file of a bag, framed and checked for a reader: the one place that walks a
+    file's records, so every reader (:func:`read_bag`, :mod:`bag_arrays`) reports the same
+    losses for the same damage.
 
-    has_summary = footer = False
-    try:
-        size = os.fstat(stream.fileno()).st_size
-        records = _file_records(stream, size)
-        while True:
-            try:
-                offset, opcode, body = next(records)
-            except StopIteration:
-                break
-            except (_RecordDamageError, OSError) as exc:
+    On creation it reads the summary's schemas and channels (a damaged first chunk then
+    orphans nothing) into :attr:`schema_names`, :attr:`channels` and the report.
+    :meth:`records` hands out each readable record's items.
+
+    Attributes:
+        path: the file; label: its name for loss messages when the bag has several files.
+        base: bytes of the bag's files before this one (``bytes_read`` counts across them).
+        schema_names: schema id -> type name; channels: channel id -> (topic, type name).
+        complete: the file has its summary section (set once :meth:`records` is done).
+    """
+
+    def __init__(self, path: Path, report: ReadReport, label: str = "", base: int = 0) -> None:
+        self.path, self.report, self.label, self.base = path, report, label, base
+        self.stream = _open_bag(path)
+        schemas, channel_info = _summary_definitions(self.stream)
+        self.channels = {k: (topic, type_name)
+                         for k, (topic, type_name, _) in channel_info.items()}
+        for name, encoding, data in schemas.values():
+            report.schemas.setdefault(name, (encoding, data))
+        for topic, type_name, metadata in channel_info.values():
+            report._channel_seen(topic, type_name, metadata)
+        self.schema_names = {k: v[0] for k, v in schemas.items()}
+        self.complete = False
+
+    def define_schema(self, schema_id: int, name: str, encoding: str, data) -> None:
+        """A schema record read in the data section."""
+        self.schema_names[schema_id] = name
+        self.report.schemas.setdefault(name, (encoding, bytes(data)))
+
+    def define_channel(self, channel_id: int, schema_id: int, topic: str,
+                       metadata: dict[str, str]) -> tuple[str, str]:
+        """A channel record read in the data section; returns its (topic, type name)."""
+        channel = self.channels[channel_id] = (topic, self.schema_names.get(schema_id, ""))
+        self.report._channel_seen(topic, channel[1], metadata)
+        return channel
+
+    def records(self, decode=_record_items) -> Iterator[list]:
+        """The items of each readable chunk or loose schema, channel or message record, in
+        file order, as ``decode(buffer of records)`` returns them (by default
+        :func:`_chunk_records`'s (opcode, fields)); metadata records go to the report.
+
+        A chunk that cannot be decoded (CRC, codec, framing: ``decode`` raising) is
+        skipped and reported; broken framing, an unreadable loose record or a missing
+        data-end record or footer ends the file as truncated. Closes the file at the end.
+        """
+        report, label = self.report, self.label
+        has_summary = footer = False
+        try:
+            size = os.fstat(self.stream.fileno()).st_size
+            framed = _file_records(self.stream, size)
+            while True:
+                try:
+                    offset, opcode, body = next(framed)
+                except StopIteration:
+                    break
+                except (_RecordDamageError, OSError) as exc:
+                    report.truncated = True
+                    report.problem = f"{label}{exc}"
+                    break
+                report.bytes_read = self.base + offset
+                try:
+                    if opcode == _OP_CHUNK:
+                        try:
+                            items = decode(_chunk_payload(_parse_chunk(body)))
+                        except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
+                            reason = (str(exc) if isinstance(exc, ValueError)
+                                      else type(exc).__name__)
+                            report.bad_chunks.append((offset, f"{label}cannot decode ({reason})"))
+                            continue
+                        report.chunks += 1
+                    elif opcode in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
+                        items = decode(_RECORD_HEAD.pack(opcode, len(body)) + body)
+                    elif opcode == _OP_METADATA:
+                        name, values = _parse_metadata(body)
+                        report.metadata[name] = values
+                        continue
+                    else:
+                        has_summary = has_summary or opcode == _OP_DATA_END
+                        footer = footer or opcode == _OP_FOOTER
+                        continue
+                except (struct.error, ValueError, UnicodeDecodeError) as exc:
+                    report.truncated = True
+                    report.problem = (f"{label}unreadable record at byte {offset}: "
+                                      f"{type(exc).__name__}")
+                    break
+                yield items
+            if not report.truncated and not (has_summary and footer):
                 report.truncated = True
-                report.problem = f"{label}{exc}"
-                break
-            report.bytes_read = base + offset
-            try:
-                if opcode == _OP_CHUNK:
-                    try:
-                        parsed = list(_chunk_records(_chunk_payload(_parse_chunk(body))))
-                    except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
-                        reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
-                        report.bad_chunks.append((offset, f"{label}cannot decode ({reason})"))
-                        continue
-                    report.chunks += 1
-                elif opcode in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
-                    parsed = list(_chunk_records(
-                        _RECORD_HEAD.pack(opcode, len(body)) + body))
-                elif opcode == _OP_METADATA:
-                    name, values = _parse_metadata(body)
-                    report.metadata[name] = values
+                report.problem = f"{label}{'no footer' if has_summary else 'no data-end record'}"
+                has_summary = False
+        finally:
+            self.stream.close()
+        self.complete = has_summary
+
+
+def scan_bag(path: str | Path, report: ReadReport) -> Iterator[FileScan]:
+    """The files of the bag ``path`` (see :func:`bag_files`), each as a :class:`FileScan`
+    to be read through before the next is handed out; sets ``report.files`` and, at the
+    end, ``report.summary``.
+
+    Raises:
+        BagError: missing, empty or non-MCAP file, a folder that is not a bag (every file
+            is checked before any is handed out).
+    """
+    files = bag_files(path)
+    for file in files:
+        _open_bag(file).close()  # refuse a bad file before yielding anything
+    complete = 0
+    base = 0
+    for file in files:
+        report.files.append(str(file))
+        scan = FileScan(file, report, f"{file.name}: " if len(files) > 1 else "", base)
+        yield scan
+        complete += scan.complete
+        base += file.stat().st_size
+    report.summary = complete == len(files)
+
+
+def _read_file(scan: FileScan, topics: set[str] | None, last_time: int):
+    """The messages of one MCAP file (see :func:`read_bag`); returns the last log time."""
+    report, channels = scan.report, scan.channels
+    for items in scan.records():
+        for kind, fields in items:
+            if kind == _OP_MESSAGE:
+                channel_id, log_time, publish_time, data = fields
+                channel = channels.get(channel_id)
+                if channel is None:
+                    report.orphaned += 1
                     continue
-                else:
-                    has_summary = has_summary or opcode == _OP_DATA_END
-                    footer = footer or opcode == _OP_FOOTER
+                if log_time < last_time:
+                    report.non_monotonic += 1
+                last_time = log_time
+                if topics is not None and channel[0] not in topics:
                     continue
-            except (struct.error, ValueError, UnicodeDecodeError) as exc:
-                report.truncated = True
-                report.problem = (f"{label}unreadable record at byte {offset}: "
-                                  f"{type(exc).__name__}")
-                break
-            for kind, fields in parsed:
-                if kind == _OP_MESSAGE:
-                    channel_id, log_time, publish_time, data = fields
-                    channel = channels.get(channel_id)
-                    if channel is None:
-                        report.orphaned += 1
-                        continue
-                    if log_time < last_time:
-                        report.non_monotonic += 1
-                    last_time = log_time
-                    if topics is not None and channel[0] not in topics:
-                        continue
-                    report.messages += 1
-                    yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
-                elif kind == _OP_CHANNEL:
-                    define_channel(*fields)
-                else:
-                    define_schema(*fields)
-        if not report.truncated and not (has_summary and footer):
-            report.truncated = True
-            report.problem = f"{label}{'no footer' if has_summary else 'no data-end record'}"
-            has_summary = False
-    finally:
-        stream.close()
-    if has_summary:
-        complete.append(path)
+                report.messages += 1
+                yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
+            elif kind == _OP_CHANNEL:
+                scan.define_channel(*fields)
+            else:
+                scan.define_schema(*fields)
     return last_time
 
 
