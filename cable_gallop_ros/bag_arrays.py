@@ -17,17 +17,12 @@ so a bag gives the same messages and the same losses through either reader
 
 from __future__ import annotations
 
-import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, DataEnd, Message, MessageIndex, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 from .bag import (
     _MESSAGE_HEAD,
@@ -36,12 +31,10 @@ from .bag import (
     _OP_SCHEMA,
     _RECORD_HEAD,
     BagError,
+    FileScan,
     ReadReport,
-    _chunk_payload,
     _chunk_records,
-    _open_bag,
-    _summary_definitions,
-    offered_qos,
+    scan_bag,
 )
 
 #: Sensor codes of :class:`WindBlock`.
@@ -126,23 +119,25 @@ class _Parts:
 
 
 class _WindReader:
-    """State of one bulk read: channels, schemas, the report and the block in progress."""
+    """State of one bulk read: the file's channels, the report and the block in progress."""
 
-    def __init__(self, report: ReadReport, topics: dict[str, tuple[int, str]],
-                 schemas: dict[int, str], channels: dict[int, tuple[str, str]]) -> None:
+    def __init__(self, report: ReadReport, topics: dict[str, tuple[int, str]]) -> None:
         self.report = report
         self.topics = topics
-        self.schemas = schemas
-        self.channels: dict[int, tuple[str, str]] = {}
+        self.scan: FileScan | None = None
         # channel id -> SPEED, DIRECTION, _NOT_WANTED or _UNKNOWN (ids are uint16)
         self.code = np.full(1 << 16, _UNKNOWN, dtype=np.int8)
-        for channel_id, (topic, type_name) in channels.items():
-            self._define(channel_id, topic, type_name)
-        self.last_time = -1
+        self.last_time = -1  # carried across the files of a bag, as read_bag does
         self.parts = _Parts()
 
-    def _define(self, channel_id: int, topic: str, type_name: str) -> None:
-        self.channels[channel_id] = (topic, type_name)
+    def start(self, scan: FileScan) -> None:
+        """Read the file of ``scan`` next (channel ids are the file's own)."""
+        self.scan = scan
+        self.code[:] = _UNKNOWN
+        for channel_id, (topic, _) in scan.channels.items():
+            self._define(channel_id, topic)
+
+    def _define(self, channel_id: int, topic: str) -> None:
         self.code[channel_id] = self.topics[topic][0] if topic in self.topics else _NOT_WANTED
 
     # -- one chunk --------------------------------------------------------------
@@ -207,12 +202,10 @@ class _WindReader:
             elif kind == _OP_MESSAGE:
                 self._single_message(*fields)
             elif kind == _OP_CHANNEL:
-                channel_id, schema_id, topic, metadata = fields
-                self._define(channel_id, topic, self.schemas.get(schema_id, ""))
-                self.report.topics[topic] = self.channels[channel_id][1]
-                self.report.qos.setdefault(topic, offered_qos(metadata))
+                topic, _ = self.scan.define_channel(*fields)
+                self._define(fields[0], topic)
             elif kind == _OP_SCHEMA:
-                self.schemas[fields[0]] = fields[1]
+                self.scan.define_schema(*fields)
 
     def _messages(self, run: np.ndarray) -> None:
         code = self.code[run["channel"]]
@@ -266,43 +259,6 @@ class _WindReader:
         record[_MESSAGE_OVERHEAD:] = bytes(data)
         self._messages(np.frombuffer(bytes(record), dtype=_run_dtype(size)))
 
-    def record(self, item) -> None:
-        """A record outside chunks (an unchunked file, or the summary section)."""
-        if isinstance(item, Schema):
-            self.schemas[item.id] = item.name
-        elif isinstance(item, Channel):
-            type_name = self.schemas.get(item.schema_id, "")
-            self._define(item.id, item.topic, type_name)
-            self.report.topics[item.topic] = type_name
-            self.report.qos.setdefault(item.topic, offered_qos(item.metadata))
-        elif isinstance(item, Message):
-            self._single_message(item.channel_id, item.log_time, item.publish_time, item.data)
-        elif isinstance(item, Metadata):
-            self.report.metadata[item.name] = dict(item.metadata)
-        elif isinstance(item, DataEnd):
-            self.report.summary = True
-
-
-_SKIPPED_INDEX = MessageIndex(channel_id=0, records=[])
-
-
-class _IndexSkippingReader(StreamReader):
-    """mcap's StreamReader without parsing message indexes (this reader never uses them,
-    and their entry-by-entry parsing is most of the generic reader's time); the record's
-    bytes are skipped as its padding. An index cut by the end of the file is parsed, so
-    the truncation is reported where and as the generic reader reports it."""
-
-    def __init__(self, stream, **kwargs) -> None:
-        super().__init__(stream, **kwargs)
-        self._file = stream
-        self._size = os.fstat(stream.fileno()).st_size
-
-    def _read_record(self, opcode: int, length: int):
-        if opcode == Opcode.MESSAGE_INDEX and self._file.tell() + length <= self._size:
-            return _SKIPPED_INDEX  # still handed out: read errors are placed as before
-        return super()._read_record(opcode, length)
-
-
 def read_wind_blocks(path: str | Path, report: ReadReport, topics: dict[str, tuple[int, str]],
                      block_messages: int = 1 << 18) -> Iterator[WindBlock]:
     """The messages of ``topics`` in file order, in blocks of about ``block_messages``.
@@ -311,55 +267,24 @@ def read_wind_blocks(path: str | Path, report: ReadReport, topics: dict[str, tup
     :func:`bag.decode_scalar` (a payload it would refuse has ``decoded`` False).
 
     Args:
-        path: the MCAP file.
+        path: the bag: an MCAP file or a rosbag2 folder (see :func:`bag.bag_files`).
         report: filled as :func:`bag.read_bag` fills it.
         topics: topic -> (SPEED or DIRECTION, its type: std_msgs/msg/Float64 or Float32).
         block_messages: messages per block (memory stays bounded by it).
 
     Raises:
-        BagError: missing, empty or non-MCAP file.
+        BagError: missing, empty or non-MCAP file, a folder that is not a bag.
     """
     for _, type_name in topics.values():
         if type_name not in _SCALAR_SIZE:
             raise BagError(f"bulk reading supports {' and '.join(_SCALAR_SIZE)}, not "
                            f"{type_name}")
-    path = Path(path)
-    stream = _open_bag(path)
-    schemas, channels, qos = _summary_definitions(stream)
-    for topic, type_name in channels.values():
-        report.topics[topic] = type_name
-    report.qos.update(qos)
-    reader = _WindReader(report, topics, dict(schemas), channels)
-    try:
-        records = _IndexSkippingReader(stream, emit_chunks=True, validate_crcs=False,
-                                       record_size_limit=1 << 30).records
-        while True:
-            offset = report.bytes_read = stream.tell()
-            try:
-                record = next(records)
-            except StopIteration:
-                break
-            except (McapError, struct.error, ValueError, EOFError) as exc:
-                report.truncated = True
-                report.problem = f"unreadable record at byte {offset}: {type(exc).__name__}"
-                break
-            if isinstance(record, Chunk):
-                try:
-                    items = reader.parse_chunk(_chunk_payload(record))
-                except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
-                    reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
-                    report.bad_chunks.append((offset, f"cannot decode ({reason})"))
-                    continue
-                report.chunks += 1
-                reader.apply(items)
-            else:
-                reader.record(record)
+    reader = _WindReader(report, topics)
+    for scan in scan_bag(path, report):
+        reader.start(scan)
+        for items in scan.records(reader.parse_chunk):
+            reader.apply(items)
             if reader.parts.count >= block_messages:
-                yield reader.parts.take(stream.tell())
-        if not report.summary and not report.truncated:
-            report.truncated = True
-            report.problem = "no data-end record"
-        if reader.parts.count:
-            yield reader.parts.take(report.bytes_read)
-    finally:
-        stream.close()
+                yield reader.parts.take(report.bytes_read)
+    if reader.parts.count:
+        yield reader.parts.take(report.bytes_read)

@@ -23,7 +23,7 @@ from queue import Full, Queue
 
 import numpy as np
 
-from .bag import ReadReport
+from .bag import ReadReport, bag_size
 from .bag_arrays import DIRECTION, SPEED, WindBlock, read_wind_blocks
 from .monitor import NS_PER_S, Level, LevelChange, MonitorSettings, StaySpec
 from .vector_monitor import BlockOutput, VectorMonitor
@@ -133,7 +133,7 @@ def run_vector(bag: str | Path, stays: list[StaySpec], settings: MonitorSettings
     """Replay ``bag`` with the vectorised monitor.
 
     Args:
-        bag: the MCAP file.
+        bag: the bag (an MCAP file or a rosbag2 folder).
         stays, settings: as for the node.
         speed_topic, direction_topic: (topic, type name) of the two inputs.
         period_ns: the session timer's period [ns].
@@ -150,7 +150,7 @@ def run_vector(bag: str | Path, stays: list[StaySpec], settings: MonitorSettings
                             bins=bins)
     topics = {speed_topic[0]: (SPEED, speed_topic[1]),
               direction_topic[0]: (DIRECTION, direction_topic[1])}
-    total = Path(bag).stat().st_size
+    total = bag_size(bag)
     blocks = read_wind_blocks(bag, run.report, topics, block_messages or BLOCK_MESSAGES)
     for block in _read_ahead(blocks):
         if run.first_time is None and len(block):
