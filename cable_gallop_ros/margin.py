@@ -390,6 +390,18 @@ class MarginEvaluator:
         with np.errstate(invalid="ignore"):
             return _least_over_arcs(_VECTOR, self._arrays, theta_low, width, speed)
 
+    def valid_speeds_over_arc_batch(self, theta_low: np.ndarray, width: np.ndarray
+                                    ) -> tuple[np.ndarray, np.ndarray]:
+        """The speeds at which :meth:`least_critical_speed` counts each arc [theta_low,
+        theta_low + width] [rad] as assessed: (lowest, highest) [m/s], the valid speed
+        ranges of the arc's assessed part intersected (lowest > highest: no speed;
+        (-inf, inf) where no part is assessed)."""
+        theta_low, width = np.broadcast_arrays(np.asarray(theta_low, dtype=float),
+                                               np.asarray(width, dtype=float))
+        with np.errstate(invalid="ignore"):
+            _, _, low, high = _arcs(_VECTOR, self._arrays, theta_low, width)
+        return low, high
+
 
 # ---------------------------------------------------------------------------
 # The arithmetic, once, over a namespace ``xp`` (_SCALAR or _VECTOR) and the tables
@@ -444,12 +456,9 @@ def _range_query(xp, t, sparse, first, last, combine):
     return combine(sparse[row + first], sparse[row + last - xp.exp2(level) + 1])
 
 
-def _least_over_arcs(xp, t, theta_low, width, speed):
-    """(least V_cr over the assessed part of each arc, whole arc assessed).
-
-    A ``speed`` [m/s] outside the valid speed range of the arc's assessed nodes makes the
-    arc not assessed at that speed; nan skips that check.
-    """
+def _arcs(xp, t, theta_low, width):
+    """(least V_cr over the assessed part of each arc, both ends and every node inside
+    assessed, lowest and highest valid speed [m/s] of the assessed part)."""
     width = xp.minimum(width, TWO_PI * (1.0 - 1e-12))  # the whole circle at most
     low = wrap_two_pi(theta_low)
     high = low + width  # on the second turn when the arc crosses north
@@ -474,8 +483,18 @@ def _least_over_arcs(xp, t, theta_low, width, speed):
     least = xp.minimum(inside, xp.minimum(at_low, at_high))
     speed_low = xp.maximum(inside_low, xp.maximum(lo_low, lo_high))
     speed_high = xp.minimum(inside_high, xp.minimum(hi_low, hi_high))
+    return least, ok_low & ok_high & (unassessed == 0), speed_low, speed_high
+
+
+def _least_over_arcs(xp, t, theta_low, width, speed):
+    """(least V_cr over the assessed part of each arc, whole arc assessed).
+
+    A ``speed`` [m/s] outside the valid speed range of the arc's assessed nodes makes the
+    arc not assessed at that speed; nan skips that check.
+    """
+    least, assessed, speed_low, speed_high = _arcs(xp, t, theta_low, width)
     speed_inside = ((speed >= speed_low) & (speed <= speed_high)) | (speed != speed)
-    whole = ok_low & ok_high & (unassessed == 0) & speed_inside
+    whole = assessed & speed_inside
     none = ((least == math.inf) & xp.logical_not(whole)) | xp.logical_not(speed_inside)
     return xp.where(none, math.nan, least), whole
 

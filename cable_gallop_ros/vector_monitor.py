@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .margin import MarginEvaluator
+from .margin import NODE_SNAP, MarginEvaluator
 from .mechanics.angles import TWO_PI, reading_offset, wrap_two_pi
 from .monitor import (
     NS_PER_S,
@@ -517,39 +517,59 @@ def bounded_averages(time, sums, error, count, speed_factor: float) -> WindBound
                       sigma_high * (1.0 + 1e-12) + 1e-300, known)
 
 
-class ArcBounds:
-    """Bounds of :meth:`margin.MarginEvaluator.least_critical_speed` over any arc, from the
-    least V_cr of fixed bins of theta (computed once with that public method).
+def _sparse(values: np.ndarray, combine, pad: float) -> np.ndarray:
+    """Sparse table S with S[k, i] = combine(values[i : i + 2**k]) (``pad`` past the end)
+    (margin.py has one too, but its internals are its own)."""
+    levels = [values]
+    span = 1
+    while 2 * span <= len(values):
+        previous = levels[-1]
+        shifted = np.full_like(previous, pad)
+        shifted[: len(previous) - span] = previous[span:]
+        levels.append(combine(previous, shifted))
+        span *= 2
+    return np.vstack(levels)
 
-    The least over an arc is a minimum, so it is at least the least over the bins the arc
-    touches and at most the least over the bins it covers whole; it has an assessed part
-    if a covered bin has one, and none if no touched bin has. The bounds use nothing else
-    of the evaluator.
+
+class ArcBounds:
+    """Bounds of :meth:`margin.MarginEvaluator.least_critical_speed` over any arc at any
+    speed in an interval, from fixed bins of theta (each computed once with the public
+    ``least_critical_speed_batch`` and ``valid_speeds_over_arc_batch``).
+
+    The least V_cr over an arc is a minimum, so it is at least the least over the bins the
+    arc touches and at most the least over the bins it covers whole; it has an assessed
+    part if a covered bin has one, and none if no touched bin has. The speeds at which
+    the arc counts as assessed are an intersection of the valid speed ranges of its
+    nodes: they include the intersection over the touched bins and lie inside each
+    covered bin's. At a speed outside them the arc is not assessed. The bounds use
+    nothing else of the evaluator but its public node angles and NODE_SNAP (how far
+    apart bins' arcs must reach).
     """
 
     BINS = 1 << 15
-    # [rad] each bin's arc reaches this far into its neighbours (no gaps between bins),
-    # far more than an evaluator snaps an angle to a table node (1e-9 of its spacing)
-    OVERLAP = 1e-9
+    #: [rad] the least overlap of neighbouring bins' arcs (no gaps between bins)
+    MIN_OVERLAP = 1e-9
 
     def __init__(self, evaluator: MarginEvaluator) -> None:
         n = self.BINS
         self.width = TWO_PI / n
-        least, _ = evaluator.least_critical_speed_batch(
-            np.arange(n) * self.width - self.OVERLAP, np.full(n, self.width + 2 * self.OVERLAP))
+        # Each bin's arc reaches ``overlap`` [rad] into its neighbours, and arcs are widened
+        # by it: several times the farthest an evaluator snaps an angle onto a table node
+        # (NODE_SNAP of the node spacing; an adaptive table's spacing is small where it is
+        # assessed, but a span outside every coefficient set can be tens of degrees).
+        nodes = evaluator.node_angles()
+        spacing = float(np.diff(np.append(nodes, nodes[0] + TWO_PI)).max())
+        self.overlap = max(self.MIN_OVERLAP, 4.0 * NODE_SNAP * spacing)
+        low = np.arange(n) * self.width - self.overlap
+        width = np.full(n, self.width + 2 * self.overlap)
+        least, _ = evaluator.least_critical_speed_batch(low, width)
+        speed_low, speed_high = evaluator.valid_speeds_over_arc_batch(low, width)
         assessed = ~np.isnan(least)
-        value = np.tile(np.where(assessed, least, np.inf), 3)  # three turns: no wrapping
-        # a sparse table of range minima (margin.py has one too, but its internals are
-        # its own: only the public least_critical_speed_batch is relied on here)
-        levels = [value]
-        span = 1
-        while 2 * span <= len(value):
-            previous = levels[-1]
-            shifted = np.full_like(previous, np.inf)
-            shifted[: len(previous) - span] = previous[span:]
-            levels.append(np.minimum(previous, shifted))
-            span *= 2
-        self.table = np.vstack(levels)
+        # three turns: no wrapping
+        self.table = _sparse(np.tile(np.where(assessed, least, np.inf), 3), np.minimum,
+                             np.inf)
+        self.speed_low = _sparse(np.tile(speed_low, 3), np.maximum, -np.inf)
+        self.speed_high = _sparse(np.tile(speed_high, 3), np.minimum, np.inf)
         self.assessed_before = np.concatenate(([0], np.cumsum(np.tile(assessed, 3))))
 
     def _bins(self, low, high):
@@ -557,26 +577,38 @@ class ArcBounds:
         return (np.floor(low / self.width).astype(np.int64) + self.BINS,
                 np.floor(high / self.width).astype(np.int64) + self.BINS)
 
-    def _least(self, first, last):
+    def _over(self, first, last):
+        """Over bins first..last (none where first > last): (least V_cr, assessed bins,
+        highest lowest and lowest highest valid speed)."""
         ok = first <= last
         f, e = np.where(ok, first, 0), np.where(ok, last, 0)
         level = np.frexp(np.maximum(e - f + 1, 1))[1] - 1  # floor(log2(span))
-        out = np.minimum(self.table[level, f], self.table[level, e - (1 << level) + 1])
-        count = self.assessed_before[e + 1] - self.assessed_before[f]
-        return np.where(ok, out, np.inf), np.where(ok, count, 0)
+        g = e - (1 << level) + 1
 
-    def query(self, start_low, start_high, end_low, end_high):
+        def combined(table, combine, neutral):
+            return np.where(ok, combine(table[level, f], table[level, g]), neutral)
+
+        count = self.assessed_before[e + 1] - self.assessed_before[f]
+        return (combined(self.table, np.minimum, np.inf), np.where(ok, count, 0),
+                combined(self.speed_low, np.maximum, -np.inf),
+                combined(self.speed_high, np.minimum, np.inf))
+
+    def query(self, start_low, start_high, end_low, end_high, speed_low, speed_high):
         """For arcs whose start lies in [start_low, start_high] and end in [end_low,
-        end_high] (theta [rad], within one turn either side of [0, 2 pi)): (lower bound,
-        upper bound of the least V_cr, surely assessed somewhere, surely nowhere)."""
+        end_high] (theta [rad], within one turn either side of [0, 2 pi)), at a speed in
+        [speed_low, speed_high] [m/s]: (lower bound, upper bound of the least V_cr while
+        assessed, surely assessed somewhere, surely assessed nowhere)."""
         touched = self._bins(start_low, end_high)
-        first_whole = np.floor((start_high + self.OVERLAP) / self.width).astype(np.int64) + (
+        first_whole = np.floor((start_high + self.overlap) / self.width).astype(np.int64) + (
             1 + self.BINS)
-        last_whole = np.floor((end_low - self.OVERLAP) / self.width).astype(np.int64) + (
+        last_whole = np.floor((end_low - self.overlap) / self.width).astype(np.int64) + (
             self.BINS - 1)
-        low, touched_count = self._least(*touched)
-        high, whole_count = self._least(first_whole, last_whole)
-        return low, high, whole_count > 0, touched_count == 0
+        low, touched_count, touched_slow, touched_fast = self._over(*touched)
+        high, whole_count, whole_slow, whole_fast = self._over(first_whole, last_whole)
+        speed_valid = (touched_slow <= speed_low) & (speed_high <= touched_fast)
+        speed_invalid = (whole_slow > speed_high) | (whole_fast < speed_low)
+        return (low, high, (whole_count > 0) & speed_valid,
+                (touched_count == 0) | speed_invalid)
 
 
 _ARC_BOUNDS: dict[int, tuple[object, ArcBounds]] = {}
@@ -624,7 +656,8 @@ def _bounds(bins: ArcBounds, start_low, start_high, end_low, end_high, speed_low
             speed_high, known, settings: MonitorSettings) -> StayBounds:
     """StayBounds of arcs whose start and end lie in the given intervals, at a speed V in
     [speed_low, speed_high] (known: False where nothing is certain)."""
-    low, high, assessed, nowhere = bins.query(start_low, start_high, end_low, end_high)
+    low, high, assessed, nowhere = bins.query(start_low, start_high, end_low, end_high,
+                                              speed_low, speed_high)
     low, high = low * (1.0 - ARC_SLACK), high * (1.0 + ARC_SLACK)
     with np.errstate(divide="ignore", invalid="ignore"):
         u_low = np.where(np.isinf(high), 0.0, speed_low / high)
@@ -651,7 +684,7 @@ def stay_bounds(evaluator: MarginEvaluator, wb: WindBounds,
     bins = arc_bounds(evaluator)
     theta = np.mod(wb.wind.direction_from - evaluator.chord_bearing + 0.5 * math.pi, TWO_PI)
     # the arcs' own rounding, and an evaluator's snapping of an end onto a near node
-    slack = wb.direction_error + ArcBounds.OVERLAP
+    slack = wb.direction_error + bins.overlap
     factor = settings.spread_factor
     half_low = np.minimum(factor * wb.sigma_low * (1.0 - 1e-15), math.pi)
     half_high = np.minimum(factor * wb.sigma_high * (1.0 + 1e-15), math.pi)
@@ -721,8 +754,8 @@ def stay_arrays(evaluator: MarginEvaluator, wind: Averages, settings: MonitorSet
     """The margins of one stay at every average (levels filled in later)."""
     theta = evaluator.theta_from_direction_batch(wind.direction_from)
     half = np.minimum(settings.spread_factor * wind.direction_sigma, math.pi)
-    least, whole = evaluator.least_critical_speed_batch(theta - half, 2.0 * half)
     speed = wind.reference_speed
+    least, whole = evaluator.least_critical_speed_batch(theta - half, 2.0 * half, speed)
     with np.errstate(invalid="ignore", divide="ignore"):
         least_margin, peak = least - speed, speed / least
     mean = evaluator.evaluate_batch(theta, speed) if with_mean else None
@@ -761,8 +794,7 @@ def change_reason(evaluator: MarginEvaluator, level: Level, direction: float, sp
     """The monitor's reason text of a level change at one average."""
     if level == Level.NOT_ASSESSED:
         m = evaluator.evaluate(evaluator.theta_from_direction(direction), speed)
-        return (f"not assessed: beta = {math.degrees(m.beta):.2f} deg is outside the "
-                "aerodynamic data's validity")
+        return f"{m.reason or 'not assessed'} (beta = {math.degrees(m.beta):.2f} deg)"
     return f"V/V_cr = {driving:.3f} ({settings.level_source}), V = {speed:.2f} m/s"
 
 

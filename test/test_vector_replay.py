@@ -29,10 +29,10 @@ from cable_gallop_ros import vector_replay
 from cable_gallop_ros.archive_stats import ExceedanceAccumulator
 from cable_gallop_ros.bag import BagError, BagWriter, ReadReport, decode_scalar, read_bag
 from cable_gallop_ros.bag_arrays import read_wind_blocks
-from cable_gallop_ros.margin import MarginEvaluator
+from cable_gallop_ros.margin import NODE_SNAP, MarginEvaluator
 from cable_gallop_ros.monitor import MonitorSettings, StaySpec, _RateLimiter
 from cable_gallop_ros.replay import ReplayError, replay_bag
-from cable_gallop_ros.vector_monitor import SensorState, admit_samples
+from cable_gallop_ros.vector_monitor import ARC_SLACK, ArcBounds, SensorState, admit_samples
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 BAGS = REPO_ROOT / "bags"
@@ -79,7 +79,7 @@ def assert_rows_close(a: list[dict], b: list[dict]) -> None:
     for x, y in zip(a, b):
         assert x.keys() == y.keys()
         for key in x:
-            if key in ("stay", "level", "assessed", "time_s"):
+            if key in ("stay", "level", "assessed", "coefficient_set", "time_s"):
                 assert x[key] == y[key], key
             else:
                 u, v = float(x[key]), float(y[key])
@@ -154,6 +154,51 @@ def test_order_and_token_bucket_match_the_monitor(gaps, values, rate, split):
 
 
 # ---------------------------------------------------------------------------
+# the bounds of the least V_cr over an arc, against the margin lookup itself
+
+
+@pytest.mark.parametrize("which", ["seed_model", "seed_only_model"])
+def test_arc_bounds_hold_the_least_critical_speed(which, request):
+    """ArcBounds' bounds hold least_critical_speed (with the wind's speed) on the adaptive
+    table: random arcs, and arcs ending on nodes (double nodes among them) or just beside
+    one, near enough to snap onto it or not, at speeds inside and below the smooth
+    cylinder's Reynolds range. This checks both properties the bounds rely on: the least
+    over an arc is a minimum (to ARC_SLACK), and an end snaps onto a node from less than
+    the bins' overlap (the calibrated set alone leaves a 40 deg span without a node)."""
+    evaluator = MarginEvaluator(request.getfixturevalue(which))
+    bins = ArcBounds(evaluator)
+    rng = np.random.default_rng(4)
+    nodes = evaluator.node_angles()
+    after = np.diff(np.append(nodes, nodes[0] + 2 * math.pi))
+    n = 40_000
+    low = rng.uniform(0.0, 2 * math.pi, n)
+    width = np.exp(rng.uniform(math.log(1e-7), math.log(2 * math.pi), n))
+    on_node = rng.random(n) < 0.5  # start or end on a node or beside it
+    k = rng.integers(0, len(nodes), n)
+    # up to twice the snapping distance either side (the larger neighbouring spacing)
+    reach = 2.0 * NODE_SNAP * np.maximum(after[k], after[k - 1])
+    picked = nodes[k] + rng.choice([0.0, 1.0], n) * rng.uniform(-reach, reach)
+    ends_there = rng.random(n) < 0.5
+    low = np.where(on_node & ~ends_there, picked, low)
+    low = np.where(on_node & ends_there, picked - width, low) % (2 * math.pi)
+    speed = np.where(rng.random(n) < 0.5, rng.uniform(0.0, 1.0, n), rng.uniform(0.0, 40.0, n))
+    least, _ = evaluator.least_critical_speed_batch(low, width, speed)
+    e = 1e-12  # the arcs' ends known to within this
+    lower, upper, assessed, nowhere = bins.query(low - e, low + e, low + width - e,
+                                                 low + width + e, speed, speed)
+    assert bins.overlap > 2.0 * NODE_SNAP * after.max()
+    assert not np.any(assessed & nowhere)
+    assert np.all(np.isnan(least[nowhere]))
+    assert not np.any(np.isnan(least[assessed]))
+    held = least[assessed]
+    assert np.all(held >= lower[assessed] * (1.0 - ARC_SLACK))
+    assert np.all(held <= upper[assessed] * (1.0 + ARC_SLACK))
+    # the bounds decide most arcs, and both ways
+    assert assessed.mean() > 0.3 and nowhere.mean() > 0.05
+    assert np.mean(upper[assessed] <= lower[assessed] * 1.01) > 0.5
+
+
+# ---------------------------------------------------------------------------
 # generated bags
 
 
@@ -173,6 +218,7 @@ class Faults:
     float32: bool
     big_endian: bool
     lonely_speeds: int
+    calms: int = 0  # spells of near-calm wind, below a coefficient set's Reynolds range
 
 
 def generated_events(f: Faults) -> list[tuple[int, str, bytes]]:
@@ -185,6 +231,9 @@ def generated_events(f: Faults) -> list[tuple[int, str, bytes]]:
                                                                      p=[0.97, 0.03])
     speed = np.clip(14.0 + 4.0 * np.sin(np.arange(n) / (7.0 * f.rate)) + rng.normal(0, 1, n),
                     0.0, None)
+    for _ in range(f.calms):
+        a, size = int(rng.integers(0, n)), int(rng.uniform(10.0, 40.0) * f.rate)
+        speed[a:a + size] = rng.uniform(0.0, 0.6, len(speed[a:a + size]))
     keep = np.ones(n, bool)
     for _ in range(f.gaps):
         a = rng.integers(0, n)
@@ -253,7 +302,7 @@ faults = st.builds(
     rate=st.sampled_from([5.0, 10.0, 20.0]), gaps=st.integers(0, 3),
     bursts=st.integers(0, 3), disorder=st.integers(0, 4), duplicates=st.integers(0, 6),
     bad=st.integers(0, 6), undecodable=st.integers(0, 3), float32=st.booleans(),
-    big_endian=st.booleans(), lonely_speeds=st.integers(0, 3))
+    big_endian=st.booleans(), lonely_speeds=st.integers(0, 3), calms=st.integers(0, 2))
 
 
 @settings(max_examples=40, deadline=None,
@@ -282,6 +331,28 @@ def test_a_generated_bag_has_every_fault(two_stays, tmp_path):
     assert stream["undecodable"] == 3
     steps = {(c["from"], c["to"]) for c in stream["changes"]}
     assert any(to == "STALE" for _, to in steps) and any(to == "WARN" for _, to in steps)
+
+
+@pytest.mark.parametrize("which", range(len(SETTINGS)))
+def test_calm_wind_below_a_reynolds_range_gives_the_same_summary(which, two_stays, tmp_path):
+    """Near-calm spells: the smooth-cylinder set's valid speeds start near 0.6 m/s, so the
+    spread is not assessed at the speed of the wind (least_critical_speed's speed check,
+    which the bounds of the summary mode must see too)."""
+    f = Faults(seed=11, seconds=120.0, rate=10.0, gaps=1, bursts=0, disorder=0,
+               duplicates=0, bad=0, undecodable=0, float32=False, big_endian=False,
+               lonely_speeds=0, calms=3)
+    path = write_events(tmp_path / "calm.mcap", generated_events(f), "std_msgs/msg/Float64")
+    stream, vector = both(path, two_stays, SETTINGS[which])
+    assert "error" not in stream
+    assert_same(stream, vector)
+    # the two sets cover the whole rose: only the speed check leaves a wind not assessed
+    assert any(c["to"] == "NOT_ASSESSED" for c in stream["changes"])
+    rows = []
+    for engine in ("stream", "vector"):
+        out = tmp_path / f"{engine}.csv"
+        replay_bag(path, two_stays, SETTINGS[which], engine=engine, csv_path=str(out))
+        rows.append(read_rows(out))
+    assert_rows_close(*rows)
 
 
 @pytest.mark.parametrize("which", range(len(SETTINGS)))
@@ -344,6 +415,38 @@ def test_damaged_and_cut_bags_read_alike(tmp_path, damaged, cut, two_stays):
     assert a[2] == b[2]
     assert a[2].losses() or (damaged is None and cut is None)
     stream, vector = both(path, two_stays, MonitorSettings())
+    assert_same(stream, vector)
+
+
+@pytest.mark.parametrize("metadata", [True, False])
+def test_a_rosbag2_folder_reads_alike(tmp_path, metadata, two_stays):
+    """Split files (the second damaged, the third cut) read as one bag by both readers,
+    with the same report (files, per-file labels, bytes counted across files)."""
+    import yaml
+
+    f = Faults(seed=12, seconds=60.0, rate=10.0, gaps=1, bursts=1, disorder=1, duplicates=1,
+               bad=1, undecodable=0, float32=False, big_endian=False, lonely_speeds=1)
+    events = generated_events(f)
+    folder = tmp_path / "run"
+    folder.mkdir()
+    names = [f"run_{k}.mcap" for k in range(3)]
+    third = len(events) // 3
+    for k, name in enumerate(names):
+        write_events(folder / name, events[k * third:(k + 1) * third if k < 2 else None],
+                     "std_msgs/msg/Float64", chunk_size=2048)
+    damage(folder / names[1], 1)
+    raw = (folder / names[2]).read_bytes()
+    (folder / names[2]).write_bytes(raw[:int(len(raw) * 0.6)])
+    if metadata:  # else a recorder that died before writing it: split files by index
+        (folder / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": {
+            "storage_identifier": "mcap", "relative_file_paths": names}}), encoding="utf-8")
+    a, b = bulk_messages(folder), streamed_messages(folder)
+    assert a[0] == b[0] and a[1] == b[1]
+    assert a[2] == b[2]
+    assert len(a[2].files) == 3 and a[2].bad_chunks and a[2].truncated
+    assert a[2].problem.startswith("run_2.mcap: ")
+    stream, vector = both(folder, two_stays, MonitorSettings())
+    assert "error" not in stream
     assert_same(stream, vector)
 
 
