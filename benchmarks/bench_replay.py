@@ -135,7 +135,7 @@ def child(kind: str, path: str) -> None:
 
 def archive_child(folder: str, jobs: int, dask: bool) -> None:
     """Replay the archive in ``folder``; print JSON {seconds, messages, merged}."""
-    from cable_gallop_ros.archive import archive_files, merge, replay_archive
+    from cable_gallop_ros.archive import archive_bags, merge, replay_archive
     from cable_gallop_ros.package_data import package_file
     from cable_gallop_ros.parameters import load_parameters_file
     from cable_gallop_ros.replay import DiagnosticsNaming, ReplaySetup
@@ -143,7 +143,7 @@ def archive_child(folder: str, jobs: int, dask: bool) -> None:
     stays, settings = _setup()
     setup = ReplaySetup(stays, settings, DiagnosticsNaming(),
                         load_parameters_file(package_file("config/monitor.yaml")))
-    files = archive_files([folder])
+    bags = archive_bags([folder])
     start = time.perf_counter()
     if dask:
         import dask as dask_config
@@ -158,9 +158,9 @@ def archive_child(folder: str, jobs: int, dask: bool) -> None:
         with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             start = time.perf_counter()  # the cluster's start is not replay time
-            merged = merge(replay_archive(files, setup, scheduler=client))
+            merged = merge(replay_archive(bags, setup, scheduler=client))
     else:
-        merged = merge(replay_archive(files, setup, jobs=jobs))
+        merged = merge(replay_archive(bags, setup, jobs=jobs))
     seconds = time.perf_counter() - start
     print(json.dumps({"seconds": seconds, "messages": merged.wind_messages,
                       "merged": merged.to_json()}))

@@ -1,16 +1,16 @@
 """Many bags: an archive replayed in parallel, locally or on a Dask cluster, and merged.
 
-Inputs: MCAP files, folders (every .mcap directly inside, sorted by name, and every
-rosbag2 bag directory inside, by name) and rosbag2 bag directories (a metadata.yaml
-beside its .mcap files: the split files in the order metadata.yaml lists them).
+Inputs: bags (an MCAP file, or a rosbag2 folder: its split files read as one recording,
+as ``cable-gallop replay FOLDER`` reads it; see :func:`bag.bag_files`) and folders of
+bags (any other folder: every .mcap directly inside, sorted by name, then every rosbag2
+folder inside, by name).
 
-The rule for state across files: **each file replays independently**, from a fresh
-monitor (STALE until its first pair, its own final STALE), also the split files of
-one rosbag2 recording. Nothing is guessed from timestamps. So a file boundary shows
-as a short STALE (the window starts empty again), the per-file summaries add up to
-the merged one, and the result does not depend on how files are spread over workers:
-they are merged per stay in time order (start time, then path) whatever the worker
-count or the engine that ran them.
+The rule for state across bags: **each bag replays independently**, from a fresh
+monitor (STALE until its first pair, its own final STALE). Nothing is guessed from
+timestamps. So a bag boundary shows as a short STALE (the window starts empty again),
+the per-bag summaries add up to the merged one, and the result does not depend on how
+bags are spread over workers: they are merged per stay in time order (start time, then
+path) whatever the worker count or the engine that ran them.
 
 Parallelism: ``jobs`` local processes (:class:`concurrent.futures.ProcessPoolExecutor`)
 or a Dask distributed scheduler (``scheduler``: its address, or a
@@ -27,10 +27,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from .archive_stats import Episodes, ExceedanceAccumulator, ExceedanceTable, episodes
-from .bag import BagError
+from .bag import BagError, bag_files, bag_size, is_rosbag2_folder
 from .errors import UserError
 from .monitor import NS_PER_S
 from .replay import ReplaySetup, replay_bag
@@ -43,50 +41,29 @@ class ArchiveError(UserError, ValueError):
 
 
 # ---------------------------------------------------------------------------
-# which files
+# which bags
 
 
-def rosbag2_files(folder: Path) -> list[Path]:
-    """The .mcap files of a rosbag2 bag directory, in the order its metadata.yaml lists
-    them (``rosbag2_bagfile_information.relative_file_paths``).
-
-    Raises:
-        BagError: an unreadable metadata.yaml or a listed file that is missing.
-    """
-    try:
-        info = yaml.safe_load((folder / "metadata.yaml").read_text(encoding="utf-8"))
-        names = info["rosbag2_bagfile_information"]["relative_file_paths"]
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagError(f"{folder}: unreadable rosbag2 metadata.yaml ({exc})") from None
-    files = [folder / name for name in names]
-    missing = [str(f) for f in files if not f.is_file()]
-    if missing:
-        raise BagError(f"{folder}: metadata.yaml lists missing files: {', '.join(missing)}")
-    return files
-
-
-def archive_files(inputs: list[str | Path]) -> list[Path]:
-    """The MCAP files of ``inputs`` (files, folders, rosbag2 bag directories), in order.
+def archive_bags(inputs: list[str | Path]) -> list[Path]:
+    """The bags of ``inputs`` (bags and folders of bags, see the module docstring), in
+    order.
 
     Raises:
-        BagError: an input that does not exist, or a folder without bags.
+        BagError: an input that does not exist, bad rosbag2 metadata, a folder without bags.
     """
     out: list[Path] = []
     for item in map(Path, inputs):
-        if item.is_dir():
-            if (item / "metadata.yaml").is_file():
-                out += rosbag2_files(item)
-                continue
-            found = sorted(p for p in item.iterdir() if p.suffix == ".mcap" and p.is_file())
-            for sub in sorted(p for p in item.iterdir() if (p / "metadata.yaml").is_file()):
-                found += rosbag2_files(sub)
+        if item.is_dir() and not is_rosbag2_folder(item):
+            entries = sorted(item.iterdir())
+            found = [p for p in entries if p.suffix == ".mcap" and p.is_file()]
+            found += [p for p in entries if is_rosbag2_folder(p)]
             if not found:
                 raise BagError(f"{item}: a folder without .mcap files or rosbag2 bags")
-            out += found
-        elif item.exists():
-            out.append(item)
         else:
-            raise BagError(f"bag not found: {item}")
+            found = [item]
+        for bag in found:
+            bag_files(bag)  # a missing file or bad rosbag2 metadata: refused before any replay
+        out += found
     return out
 
 
@@ -96,12 +73,13 @@ def archive_files(inputs: list[str | Path]) -> list[Path]:
 
 @dataclass
 class BagResult:
-    """One file's replay: its summary (JSON form), exceedance table and timing.
+    """One bag's replay: its summary (JSON form), exceedance table and timing.
 
     Attributes:
-        bag: the file; summary: :meth:`replay.ReplaySummary.to_json`.
+        bag: the bag (a file or a rosbag2 folder); summary:
+            :meth:`replay.ReplaySummary.to_json`.
         table: time per stay, sector, speed bin and level.
-        seconds: wall time of the replay [s]; size: the file's size [bytes].
+        seconds: wall time of the replay [s]; size: the bag's size [bytes].
     """
 
     bag: str
@@ -120,9 +98,9 @@ class ReplayOptions:
     direction_topic: str | None = None
 
 
-def replay_file(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = ReplayOptions(),
+def replay_one(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = ReplayOptions(),
                 progress: Callable[[int, int], None] | None = None) -> BagResult:
-    """Replay one file from a fresh monitor (see the module docstring)."""
+    """Replay one bag from a fresh monitor (see the module docstring)."""
     started = time.perf_counter()
     names = [s.name for s in setup.stays]
     accumulator = ExceedanceAccumulator(names, int(round(setup.settings.stale_timeout
@@ -131,7 +109,7 @@ def replay_file(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = Re
                          options.direction_topic, progress=progress, naming=setup.naming,
                          engine=options.engine, exceedance=accumulator)
     return BagResult(str(bag), summary.to_json(), accumulator.table,
-                     time.perf_counter() - started, Path(bag).stat().st_size)
+                     time.perf_counter() - started, bag_size(bag))
 
 
 _WORKER: dict = {}
@@ -142,7 +120,7 @@ def _init_worker(setup: ReplaySetup, options: ReplayOptions) -> None:
 
 
 def _replay_in_worker(bag: str) -> BagResult:
-    return replay_file(bag, _WORKER["setup"], _WORKER["options"])
+    return replay_one(bag, _WORKER["setup"], _WORKER["options"])
 
 
 # ---------------------------------------------------------------------------
@@ -153,10 +131,10 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
                    options: ReplayOptions = ReplayOptions(), jobs: int = 1,
                    scheduler=None, progress: Callable[[int, int, int], None] | None = None
                    ) -> list[BagResult]:
-    """Replay every file, ``jobs`` at a time (or on a Dask cluster), in time order.
+    """Replay every bag, ``jobs`` at a time (or on a Dask cluster), in time order.
 
     Args:
-        bags: the files (see :func:`archive_files`).
+        bags: the bags (see :func:`archive_bags`).
         setup, options: how each is replayed.
         jobs: local worker processes (1: in this process).
         scheduler: a Dask distributed scheduler address ("tcp://host:8786") or a
@@ -166,7 +144,7 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
     Returns:
         The results sorted by start time, then path: the same whatever the workers.
     """
-    total = sum(Path(b).stat().st_size for b in bags)
+    total = sum(bag_size(b) for b in bags)
     done = [0, 0]
 
     def finished(result: BagResult) -> BagResult:
@@ -183,7 +161,7 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
         for bag in bags:
             partial = None if progress is None else (
                 lambda read, size, base=done[0]: progress(base + read, total, done[1]))
-            results.append(finished(replay_file(bag, setup, options, partial)))
+            results.append(finished(replay_one(bag, setup, options, partial)))
     else:
         with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
                                  initargs=(setup, options)) as pool:
@@ -218,7 +196,7 @@ def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
 
 def _replay_shipped(bag: str, shipped) -> BagResult:
     setup, options = shipped
-    return replay_file(bag, setup, options)
+    return replay_one(bag, setup, options)
 
 
 # ---------------------------------------------------------------------------
@@ -293,7 +271,7 @@ class ArchiveSummary:
 
 
 def merge(results: list[BagResult]) -> ArchiveSummary:
-    """The archive's summary from per-file results already in time order."""
+    """The archive's summary from per-bag results already in time order."""
     if not results:
         raise ArchiveError("no bags to merge")
     names = list(results[0].summary["stays"])

@@ -584,15 +584,35 @@ def _natural_key(path: Path) -> list:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
 
 
+def _split_files(folder: Path) -> list[Path] | None:
+    """The .mcap files of a folder without metadata.yaml by split index, if they are one
+    recording's split files as rosbag2 names them (``<folder>_<index>.mcap``); else None."""
+    found = sorted((p for p in folder.glob("*.mcap") if p.is_file()), key=_natural_key)
+    split = re.compile(re.escape(folder.name) + r"_\d+\.mcap")
+    if found and all(split.fullmatch(p.name) for p in found):
+        return found
+    return None
+
+
+def is_rosbag2_folder(path: str | Path) -> bool:
+    """Whether ``path`` is a rosbag2 bag folder: it has a metadata.yaml, or (a recorder
+    that died before writing it) holds only split files named as rosbag2 names them,
+    ``<folder>_<index>.mcap``. Any other folder is not one bag (an archive of bags)."""
+    path = Path(path)
+    return path.is_dir() and ((path / ROSBAG2_METADATA).is_file()
+                              or _split_files(path) is not None)
+
+
 def _rosbag2_files(folder: Path) -> list[Path]:
     """The MCAP files of a rosbag2 folder in the order its metadata.yaml lists them (or,
-    for a recording that died before writing it, its .mcap files by split index)."""
+    for a recording that died before writing it, its split files by index)."""
     meta_path = folder / ROSBAG2_METADATA
     if not meta_path.is_file():
-        found = sorted(folder.glob("*.mcap"), key=_natural_key)
-        if not found:
-            raise BagError(f"{folder} is a folder without {ROSBAG2_METADATA} or .mcap files: "
-                           "not a bag")
+        found = _split_files(folder)
+        if found is None:
+            raise BagError(f"{folder} is a folder without {ROSBAG2_METADATA} or a recording's "
+                           f"split files ({folder.name}_<index>.mcap): not a bag (replay and "
+                           "report take it as a folder of bags)")
         return found
     try:
         info = load_yaml(read_text(meta_path, "rosbag2 metadata"), meta_path)

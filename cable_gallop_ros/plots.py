@@ -531,7 +531,7 @@ def archive_report_html(model: PrecomputedModel, archive, stay: str,
                 + archive_section_html(other, stay) + "<h2>B - A</h2>"
                 + _html_table(rows, ["quantity", "value"]))
     provenance = {"model id": model.model_id, "cable": model.cable_name,
-                  "coefficient set": model.aero.name,
+                  "coefficient sets": ", ".join(model.set_names),
                   "model software": model.provenance.get("software")}
     data = archive.to_json()
     summary = {"bags": len(data["bags"]), "stay": stay,

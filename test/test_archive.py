@@ -17,13 +17,14 @@ import pytest
 
 from cable_gallop_ros.archive import (
     ReplayOptions,
-    archive_files,
+    archive_bags,
     compare,
     merge,
     replay_archive,
 )
 from cable_gallop_ros.bag import BagError
-from cable_gallop_ros.replay import replay_setup
+from cable_gallop_ros.model_file import load_model
+from cable_gallop_ros.replay import replay_bag, replay_setup
 from cable_gallop_ros.wind_source import archive_recipes, write_recipe_bag
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -53,16 +54,38 @@ def archive(tmp_path_factory, model_path):
     return folder, params
 
 
-def test_files_of_a_folder_and_a_rosbag2_directory(archive, tmp_path):
+def test_bags_of_a_folder_and_a_rosbag2_folder(archive, tmp_path):
     folder, _ = archive
-    names = [p.name for p in archive_files([folder])]
-    assert names == ["day0.mcap", "day1.mcap", "z_0.mcap", "a_1.mcap"]
-    assert [p.name for p in archive_files([folder / "rosbag"])] == ["z_0.mcap", "a_1.mcap"]
+    names = [p.name for p in archive_bags([folder])]
+    assert names == ["day0.mcap", "day1.mcap", "rosbag"]  # a rosbag2 folder is one bag
+    assert archive_bags([folder / "rosbag"]) == [folder / "rosbag"]
+    assert archive_bags([folder / "day1.mcap", folder]) == [folder / "day1.mcap",
+                                                            *archive_bags([folder])]
     with pytest.raises(BagError, match="not found"):
-        archive_files([tmp_path / "nothing.mcap"])
+        archive_bags([tmp_path / "nothing.mcap"])
     (tmp_path / "empty").mkdir()
     with pytest.raises(BagError, match="without"):
-        archive_files([tmp_path / "empty"])
+        archive_bags([tmp_path / "empty"])
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_text("rosbag2_bagfile_information: [", encoding="utf-8")
+    with pytest.raises(BagError, match="not valid YAML"):  # bag.py's bounded reading
+        archive_bags([tmp_path / "broken"])
+
+
+def test_a_rosbag2_folder_replays_as_one_recording(archive):
+    """Its split files carry the monitor's state on, as `replay FOLDER` replays it; the
+    archive's result for it is that replay's summary."""
+    folder, params = archive
+    setup = replay_setup(params)
+    results = {Path(r.bag).name: r for r in replay_archive(archive_bags([folder]), setup)}
+    alone = replay_bag(folder / "rosbag", setup.stays, setup.settings, naming=setup.naming)
+    assert results["rosbag"].summary == alone.to_json()
+    assert results["rosbag"].size == sum(f.stat().st_size for f in
+                                         (folder / "rosbag").glob("*.mcap"))
+    files = [replay_bag(folder / "rosbag" / name, setup.stays, setup.settings).to_json()
+             for name in ("z_0.mcap", "a_1.mcap")]
+    assert alone.to_json()["wind_messages"] == sum(f["wind_messages"] for f in files)
 
 
 def test_parallel_and_dask_give_the_serial_result(archive):
@@ -70,7 +93,7 @@ def test_parallel_and_dask_give_the_serial_result(archive):
 
     folder, params = archive
     setup = replay_setup(params)
-    files = archive_files([folder])
+    files = archive_bags([folder])
     serial = merge(replay_archive(files, setup)).to_json()
     pooled = merge(replay_archive(files, setup, jobs=2)).to_json()
     assert pooled == serial
@@ -82,13 +105,13 @@ def test_parallel_and_dask_give_the_serial_result(archive):
     assert streamed == serial
     # in time order, whatever the order they finished in
     starts = [b["start_time"] for b in serial["bags"]]
-    assert starts == sorted(starts) and len(starts) == 4
+    assert starts == sorted(starts) and len(starts) == 3
 
 
 def test_merged_summary_adds_up_the_bags(archive):
     folder, params = archive
     setup = replay_setup(params)
-    results = replay_archive(archive_files([folder]), setup)
+    results = replay_archive(archive_bags([folder]), setup)
     merged = merge(results).to_json()
     assert merged["wind_messages"] == sum(r.summary["wind_messages"] for r in results)
     for name in ("seed_2c", "turned"):
@@ -114,7 +137,7 @@ def test_merged_summary_adds_up_the_bags(archive):
 
 def test_a_changed_threshold_shows_its_effect(archive):
     folder, params = archive
-    files = archive_files([folder])
+    files = archive_bags([folder])
     a = merge(replay_archive(files, replay_setup(params)))
     b = merge(replay_archive(files, replay_setup(params, ["warn_utilization=0.5"])))
     diff = compare(a, b)["turned"]
@@ -135,7 +158,7 @@ def test_replay_command_on_an_archive(archive, tmp_path):
                      "--stats-csv", stats)
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert len(data["bags"]) == 4 and set(data["stays"]) == {"seed_2c", "turned"}
+    assert len(data["bags"]) == 3 and set(data["stays"]) == {"seed_2c", "turned"}
     rows = list(csv.reader(stats.open(encoding="utf-8")))
     assert rows[0][:3] == ["stay", "sector_from_deg", "sector_to_deg"] and len(rows) > 4
     compared = run_cli("replay", folder, "--params", params, "--compare-set",
@@ -146,6 +169,11 @@ def test_replay_command_on_an_archive(archive, tmp_path):
     assert refused.returncode == 2 and "one bag" in refused.stderr
     refused = run_cli("replay", folder, "--params", params, "--jobs", "0")
     assert refused.returncode == 2 and "--jobs" in refused.stderr
+    for target in (folder / "day0.mcap", folder / "rosbag" / "a_1.mcap", params):
+        size = target.stat().st_size
+        refused = run_cli("replay", folder, "--params", params, "--stats-csv", target)
+        assert refused.returncode == 2 and "would destroy it" in refused.stderr, target
+        assert target.stat().st_size == size
 
 
 def test_exceedance_rose_shows_the_table(archive):
@@ -153,7 +181,7 @@ def test_exceedance_rose_shows_the_table(archive):
     from cable_gallop_ros.monitor import Level
 
     folder, params = archive
-    merged = merge(replay_archive(archive_files([folder]), replay_setup(params)))
+    merged = merge(replay_archive(archive_bags([folder]), replay_setup(params)))
     figure = plots.figure_exceedance_rose(merged.table, "seed_2c")
     wind_ax, exceed_ax = figure.axes
     table = merged.table
@@ -182,9 +210,20 @@ def test_report_command_on_an_archive_with_configuration_b(archive, model_path, 
     assert result.returncode == 0, result.stderr
     page = (tmp_path / "report.html").read_text(encoding="utf-8")
     assert page.startswith("<!DOCTYPE html>") and page.count("data:image/png;base64,") == 4
+    sets = ", ".join(load_model(model_path).set_names)
     for text in ("Exceedance by wind sector and speed", "Configuration B", "B - A",
-                 "WARN or worse episodes", "least margin at"):
+                 "WARN or worse episodes", "least margin at", sets):
         assert text in page, text
+
+
+def test_report_refuses_to_overwrite_an_input(archive, model_path, tmp_path):
+    folder, params = archive
+    kept = tmp_path / "report.html"  # the parameters, where the report would go
+    kept.write_text(params.read_text(encoding="utf-8"), encoding="utf-8")
+    result = run_cli("report", folder, "--model", model_path, "--params", kept,
+                     "-o", tmp_path)
+    assert result.returncode == 2 and "would destroy it" in result.stderr
+    assert kept.read_text(encoding="utf-8") == params.read_text(encoding="utf-8")
 
 
 def test_progress_across_bags_shows_rate_and_eta_on_a_terminal(monkeypatch, capsys):

@@ -34,6 +34,7 @@ from cable_gallop_ros.bag import (
     encode_float32,
     encode_float64,
     encode_string,
+    is_rosbag2_folder,
     read_bag,
     recover_bag,
     summary_topics,
@@ -698,7 +699,12 @@ def test_missing_file(tmp_path):
 
 
 def test_folder_that_is_not_a_bag_is_a_bag_error(tmp_path):
-    with pytest.raises(BagError, match="folder without metadata.yaml or .mcap files"):
+    with pytest.raises(BagError, match="folder without metadata.yaml or a recording's split"):
+        messages_of(tmp_path)
+    # bags of their own in a folder are not one recording: an archive, not a bag
+    write_wind_bag(tmp_path / "monday.mcap", [0.0, 0.1])
+    assert not is_rosbag2_folder(tmp_path)
+    with pytest.raises(BagError, match="folder of bags"):
         messages_of(tmp_path)
 
 
@@ -1009,6 +1015,7 @@ def test_rosbag2_folder_without_metadata_reads_its_files_by_split_index(tmp_path
     folder = write_rosbag2_folder(tmp_path / "crashed", [[float(k)] for k in range(12)],
                                   list(range(12)))
     (folder / "metadata.yaml").unlink()  # a recorder that died before writing it
+    assert is_rosbag2_folder(folder)
     assert values_of(messages_of(folder)[0]) == [float(k) for k in range(12)]
 
 

@@ -12,14 +12,14 @@ from pathlib import Path
 
 from ..archive import (
     ReplayOptions,
-    archive_files,
+    archive_bags,
     archive_text,
     compare,
     exceedance_csv_rows,
     merge,
     replay_archive,
 )
-from ..bag import recover_bag
+from ..bag import bag_files, recover_bag
 from ..files import check_outputs
 from ..replay import ENGINES, dumps, replay_bag, replay_setup, summary_text
 from ..wind_source import BAG_PRESETS, write_recipe_bag
@@ -56,26 +56,31 @@ def compare_setup_from_args(args: argparse.Namespace):
                         args.model, args.stay)
 
 
+def replay_inputs(args: argparse.Namespace) -> list:
+    """Every file the replay options read: the bags' files, --params, --model, --compare."""
+    files = [f for bag in archive_bags(args.bag) for f in bag_files(bag)]
+    return [*files, *(p for p in (args.params, args.model, getattr(args, "compare", None))
+                      if p)]
+
+
 def run_archive(args: argparse.Namespace, setup, label: str = "replay"):
-    """The files of the command's bags replayed (in parallel) and merged."""
+    """The command's bags replayed (in parallel) and merged."""
     options = ReplayOptions(args.engine, args.speed_topic, args.direction_topic)
-    files = archive_files(args.bag)
-    return merge(replay_archive(files, setup, options, args.jobs, args.scheduler,
-                                archive_progress_printer(label)))
+    return merge(replay_archive(archive_bags(args.bag), setup, options, args.jobs,
+                                args.scheduler, archive_progress_printer(label)))
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    check_outputs({"--csv": args.csv, "--mcap": args.mcap},
-                  [*archive_files(args.bag), *([args.params] if args.params else []),
-                   *([args.model] if args.model else [])])
+    check_outputs({"--csv": args.csv, "--mcap": args.mcap, "--stats-csv": args.stats_csv},
+                  replay_inputs(args))
     setup = setup_from_args(args)
     other = compare_setup_from_args(args)
-    single = (len(args.bag) == 1 and Path(args.bag[0]).is_file() and other is None
-              and args.stats_csv is None)
+    bags = archive_bags(args.bag)
+    single = (bags == [Path(args.bag[0])] and other is None and args.stats_csv is None)
     if not single:
         if args.csv or args.mcap:
             raise CommandLineError("--csv and --mcap take one bag (not with several bags, a "
-                                   "folder, --compare or --stats-csv)")
+                                   "folder of bags, --compare or --stats-csv)")
         merged = run_archive(args, setup, "replay A" if other else "replay")
         if args.stats_csv:
             with open(args.stats_csv, "w", newline="", encoding="utf-8") as handle:

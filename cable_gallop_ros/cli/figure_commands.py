@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..files import check_outputs
 from ..model_file import load_model
 from ..replay import replay_columns
 from .bag_commands import (
     add_archive_options,
     add_replay_options,
     compare_setup_from_args,
+    replay_inputs,
     run_archive,
     setup_from_args,
 )
@@ -48,6 +50,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    page = out / "report.html"
+    check_outputs({"-o": page}, replay_inputs(args))
     plots = _plots()
     model = load_model(args.model)
     setup = setup_from_args(args)
@@ -61,9 +66,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     else:
         archive_b = None if other is None else run_archive(args, other, "archive B")
         text = plots.archive_report_html(model, archive, stay, archive_b)
-    out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    page = out / "report.html"
     page.write_text(text, encoding="utf-8")
     print(page)
     return 0
