@@ -39,6 +39,11 @@
     rosdep/python.yaml) installs mcap, which requires lz4 and zstandard.
   -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!--
+    Archive replay on a Dask cluster (the scheduler option of replay) needs
+    dask[distributed], which has no rosdep key: pip install 'cable_gallop_ros[cluster]'.
+    Without it that option is one error line; everything else runs.
+  -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

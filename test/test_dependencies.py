@@ -5,6 +5,9 @@ IMPORTS maps each third-party import name to its Jazzy rosdep key and to the pip
 distribution that brings it (None: no pip distribution; allowed only where the code
 runs on a ROS system alone, i.e. the launch file). The keys were checked against
 ros/rosdistro (rosdep/base.yaml, rosdep/python.yaml and jazzy/distribution.yaml).
+A key of None: rosdep has none (Dask); allowed only for what an optional pip extra
+brings, imported by the one function that needs it (a missing install is one error
+line there), never by what a ROS install must run.
 A new import fails here until it is added to IMPORTS, package.xml and setup.py.
 """
 
@@ -51,7 +54,13 @@ IMPORTS = {
     "hypothesis": ("python3-hypothesis", "hypothesis"),
     "rosbags": ("python3-rosbags-pip", "rosbags"),
     "setuptools": ("python3-setuptools", "setuptools"),
+    # archive replay on a Dask cluster (the `cluster` extra, also in `test`): no rosdep
+    # key; the requirement dask[distributed] brings the distributed distribution too
+    "dask": (None, "dask"),
+    "distributed": (None, "dask"),
 }
+#: pip extras whose imports may have no rosdep key (see IMPORTS)
+WITHOUT_ROSDEP_KEY = ("cluster",)
 
 
 def imported_names(path: Path) -> set[str]:
@@ -115,7 +124,8 @@ def sources(*patterns: str) -> list[Path]:
 
 def test_every_import_has_a_key_and_a_pip_name():
     used = set()
-    for path in sources(f"{PACKAGE}/**/*.py", "launch/*.py", "test/*.py", "setup.py"):
+    for path in sources(f"{PACKAGE}/**/*.py", "launch/*.py", "test/*.py", "benchmarks/*.py",
+                        "setup.py"):
         used |= imported_names(path)
     assert sorted(used - set(IMPORTS)) == [], "imported but not in IMPORTS (and so " \
         "probably undeclared in package.xml and setup.py)"
@@ -132,6 +142,11 @@ def test_package_and_launch_imports_are_run_dependencies(setup_kwargs):
         for name in imported_names(path):
             key, pip = IMPORTS[name]
             where = path.relative_to(REPO)
+            if key is None:
+                assert any(pip in pip_extras[extra] for extra in WITHOUT_ROSDEP_KEY), (
+                    f"{where} imports {name}, which has no rosdep key: only an optional "
+                    "extra may bring it")
+                continue
             assert key in run_keys, f"{where} imports {name}: add <exec_depend>{key}"
             if path.parent.name == "launch":
                 continue  # runs under `ros2 launch` only
@@ -143,7 +158,7 @@ def test_package_and_launch_imports_are_run_dependencies(setup_kwargs):
 def test_core_imports_need_no_extra(setup_kwargs):
     """What every command needs (not ROS, not the figures) is in install_requires."""
     pip_run = requirement_names(setup_kwargs["install_requires"])
-    optional = {"ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "matplotlib"}
+    optional = {"ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "matplotlib", "dask"}
     for path in sources(f"{PACKAGE}/**/*.py"):
         for name in imported_names(path):
             pip = IMPORTS[name][1]
@@ -151,15 +166,19 @@ def test_core_imports_need_no_extra(setup_kwargs):
 
 
 def test_test_imports_are_test_dependencies(setup_kwargs):
+    """Every import of the tests and benchmarks is declared, and installed by what .ci/run
+    installs (install_requires and the `ros` and `test` extras)."""
     declared = package_xml()
     keys = set().union(*declared.values())
-    pip_all = requirement_names(setup_kwargs["install_requires"]).union(
-        *(requirement_names(r) for r in setup_kwargs["extras_require"].values()))
+    extras = setup_kwargs["extras_require"]
+    pip_ci = requirement_names(setup_kwargs["install_requires"]).union(
+        requirement_names(extras["ros"]), requirement_names(extras["test"]))
     for path in sources("test/*.py", "benchmarks/*.py"):
         for name in imported_names(path):
             key, pip = IMPORTS[name]
-            assert key in keys, f"{path.name} imports {name}: add <test_depend>{key}"
-            assert pip in pip_all, f"{path.name} imports {name}: add {pip} to the test extra"
+            assert key is None or key in keys, (
+                f"{path.name} imports {name}: add <test_depend>{key}")
+            assert pip in pip_ci, f"{path.name} imports {name}: add {pip} to the test extra"
 
 
 def test_setup_py_imports_are_build_dependencies():
