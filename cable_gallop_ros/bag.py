@@ -28,7 +28,7 @@ import re
 import struct
 import time
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -782,7 +782,7 @@ class FileScan:
         self.report._channel_seen(topic, channel[1], metadata)
         return channel
 
-    def records(self, decode=_record_items) -> Iterator[list]:
+    def records(self, decode: Callable[[bytes], list] = _record_items) -> Iterator[list]:
         """The items of each readable chunk or loose schema, channel or message record, in
         file order, as ``decode(buffer of records)`` returns them (by default
         :func:`_chunk_records`'s (opcode, fields)); metadata records go to the report.

@@ -593,7 +593,9 @@ class ArcBounds:
                 combined(self.speed_low, np.maximum, -np.inf),
                 combined(self.speed_high, np.minimum, np.inf))
 
-    def query(self, start_low, start_high, end_low, end_high, speed_low, speed_high):
+    def query(self, start_low: np.ndarray, start_high: np.ndarray, end_low: np.ndarray,
+              end_high: np.ndarray, speed_low: np.ndarray, speed_high: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For arcs whose start lies in [start_low, start_high] and end in [end_low,
         end_high] (theta [rad], within one turn either side of [0, 2 pi)), at a speed in
         [speed_low, speed_high] [m/s]: (lower bound, upper bound of the least V_cr while

@@ -56,7 +56,7 @@ def compare_setup_from_args(args: argparse.Namespace):
                         args.model, args.stay)
 
 
-def replay_inputs(args: argparse.Namespace) -> list:
+def replay_inputs(args: argparse.Namespace) -> list[Path | str]:
     """Every file the replay options read: the bags' files, --params, --model, --compare."""
     files = [f for bag in archive_bags(args.bag) for f in bag_files(bag)]
     return [*files, *(p for p in (args.params, args.model, getattr(args, "compare", None))
