@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
-from cable_gallop_ros import cli, interfaces
+from cable_gallop_ros import bag, cli, interfaces
 from cable_gallop_ros.bag import (
     MESSAGE_DEFINITIONS,
     QOS_PROFILES,
@@ -917,12 +917,16 @@ def test_replay_bag_without_wind_exits_2(tmp_path, model_path):
 # 8. bundled bags
 
 
-BUNDLED = sorted(BAGS.glob("*.mcap"))
+BUNDLED = [BAGS / f"{name}.mcap" for name in sorted(BAG_PRESETS)]  # the wind bags
 
 
 def test_bundled_bags_are_small():
-    assert {p.stem for p in BUNDLED} == set(BAG_PRESETS)
-    sizes = {p.name: p.stat().st_size for p in BUNDLED}
+    from cable_gallop_ros.vibration.recipes import VIBRATION_PRESETS
+
+    every = sorted(BAGS.glob("*.mcap"))
+    assert {p.stem for p in every} == set(BAG_PRESETS) | {
+        f"vibration_{name}" for name in VIBRATION_PRESETS}
+    sizes = {p.name: p.stat().st_size for p in every}
     assert all(size < 2 * 1024 * 1024 for size in sizes.values()), sizes
     assert sum(sizes.values()) < 5 * 1024 * 1024, sizes
 
@@ -1141,8 +1145,54 @@ def test_definition_of_a_type_with_nested_dependencies_reads_back(tmp_path):
     "os/msg/path", "../std_msgs/msg/Float64", "std_msgs/srv/Empty", "std_msgs.msg/Float64",
     "std_msgs/msg/Float64.x", "std_msgs/msg/", "std_msgs//msg/Float64", "1pkg/msg/Type",
     "std_msgs/msg/NoSuchType", "cable_gallop_ros/msg/Anything", "std_msgs/msg/Float64\n",
+    "this/msg/Zen", "./msg/Float64", "std_msgs/msg/__class__", "std_msgs/msg/_Float64",
 ])
 def test_type_names_are_checked_before_anything_is_imported(type_name):
     with pytest.raises(interfaces.InterfaceError) as info:
         interfaces.check_installed(type_name)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("profiles", [
+    "a: " + "[" * 3000 + "]" * 3000, "- " * 3000 + "x", "[1, 2]", "- {reliability: x}"])
+def test_unreadable_recorded_qos_is_a_named_loss_not_a_crash(tmp_path, profiles):
+    path = tmp_path / "qos.mcap"
+    writer = bag.BagWriter(path)
+    channel = writer.channel("/wind/speed", "std_msgs/msg/Float64",
+                             metadata={"offered_qos_profiles": profiles})
+    writer.write(channel, 1, bag.encode_float64(3.0))
+    writer.close()
+    report = bag.ReadReport()
+    assert len(list(bag.read_bag(path, report))) == 1
+    assert report.qos["/wind/speed"] == {}
+    (loss,) = report.losses()
+    assert loss.startswith("recorded QoS of /wind/speed unreadable (")
+
+
+# ---------------------------------------------------------------------------
+# damage that once cost minutes or named nothing
+
+
+def test_gigabytes_of_zeros_after_a_valid_start_are_refused_at_once(tmp_path, model_path):
+    """A valid MCAP start then 2 GiB of zeros (a sparse file): the reader stops at the
+    first byte that is no record instead of scanning it all (13 minutes, once)."""
+    path = tmp_path / "zeros.mcap"
+    path.write_bytes((BAGS / "storm.mcap").read_bytes()[:4096])
+    with open(path, "r+b") as handle:
+        handle.truncate(4096 + 2 * 1024**3)
+    result = run_cli("replay", path, "--model", model_path, timeout=60)
+    assert_one_error_line(result, "zeros.mcap", "no readable channel", "truncated")
+
+
+@pytest.mark.parametrize(("damage", "words"), [
+    ("random", ("no MCAP record at byte 8",)),
+    ("cut", ("runs past the end of the file",)),
+])
+def test_a_bag_without_a_readable_channel_names_its_damage(tmp_path, model_path, damage,
+                                                           words):
+    data = (BAGS / "storm.mcap").read_bytes()
+    path = tmp_path / f"{damage}.mcap"
+    path.write_bytes(data[:8] + bytes([0xFF]) + os.urandom(5000) if damage == "random"
+                     else data[:3000])
+    result = run_cli("replay", path, "--model", model_path)
+    assert_one_error_line(result, f"{damage}.mcap", "no readable channel", *words)

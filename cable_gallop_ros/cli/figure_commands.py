@@ -8,6 +8,7 @@ from pathlib import Path
 from ..files import check_outputs
 from ..model_file import load_model
 from ..replay import replay_columns
+from ..vibration.analysis import report_identification
 from .bag_commands import (
     add_archive_options,
     add_replay_options,
@@ -19,7 +20,8 @@ from .bag_commands import (
 from .common import CommandLineError, add_direction_options, progress_printer, theta_of
 
 
-def _plots():
+def figure_module():
+    """The figures module (it needs matplotlib: a one-line error without it)."""
     try:
         from .. import plots
     except ImportError as exc:
@@ -29,7 +31,7 @@ def _plots():
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    plots = _plots()
+    plots = figure_module()
     model = load_model(args.model)
     if args.kind == "static":
         paths = plots.save(plots.figure_static(model), args.output, "static")
@@ -53,16 +55,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.output)
     page = out / "report.html"
     check_outputs({"-o": page}, replay_inputs(args))
-    plots = _plots()
+    plots = figure_module()
     model = load_model(args.model)
     setup = setup_from_args(args)
     stay = setup.stays[0].name
     archive = run_archive(args, setup, "archive")
     other = compare_setup_from_args(args)
     if len(archive.bags) == 1 and other is None:
-        summary, rows = replay_columns(archive.bags[0]["bag"], setup, args.speed_topic,
-                                       args.direction_topic, progress_printer("replay"))
-        text = plots.replay_report_html(model, summary, rows, stay, archive)
+        bag = archive.bags[0]["bag"]
+        summary, rows = replay_columns(bag, setup, args.speed_topic, args.direction_topic,
+                                       progress_printer("replay"))
+        vibration = report_identification(bag, model, summary.ignored_topics, stay)
+        text = plots.replay_report_html(model, summary, rows, stay, archive, vibration)
     else:
         archive_b = None if other is None else run_archive(args, other, "archive B")
         text = plots.archive_report_html(model, archive, stay, archive_b)
@@ -84,7 +88,8 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=cmd_plot, stay=None, set=None, speed_topic=None, direction_topic=None)
 
     p = sub.add_parser("report", help="self-contained HTML report of a replay: one bag's "
-                       "timeline, or an archive's statistics")
+                       "timeline (and its accelerometer's vibration, if it has one), or an "
+                       "archive's statistics")
     p.add_argument("bag", nargs="+", help="MCAP files or rosbag2 folders, folders of them")
     add_replay_options(p, model_required=True)
     add_archive_options(p)
