@@ -28,11 +28,12 @@ import re
 import struct
 import time
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import yaml
 
 from . import __version__
@@ -48,6 +49,10 @@ MESSAGE_DEFINITIONS = {
     "std_msgs/msg/Float64": "float64 data\n",
     "std_msgs/msg/Float32": "float32 data\n",
     "std_msgs/msg/String": "string data\n",
+    "std_msgs/msg/Float64MultiArray": "MultiArrayLayout layout\nfloat64[] data\n"
+    + _SEPARATOR + "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\n"
+    "uint32 data_offset\n" + _SEPARATOR + "MSG: std_msgs/MultiArrayDimension\n"
+    "string label\nuint32 size\nuint32 stride\n",
     "rosgraph_msgs/msg/Clock": "builtin_interfaces/Time clock\n" + _SEPARATOR
     + "MSG: builtin_interfaces/Time\n" + _TIME,
     # rosbag2's order: the types used, sorted, each followed by the ones it uses.
@@ -160,9 +165,16 @@ class _CdrWriter:
 
     def string(self, text: str) -> None:
         raw = text.encode("utf-8") + b"\x00"
-        self.uint32(len(raw))
-        self.parts.append(raw)
-        self.size += len(raw)
+        pad = -self.size % 4  # the length's alignment, inline: /diagnostics has thousands
+        self.parts.append(b"\x00" * pad + struct.pack("<I", len(raw)) + raw)
+        self.size += pad + 4 + len(raw)
+
+    def float64_sequence(self, values) -> None:
+        data = np.ascontiguousarray(values, dtype="<f8").tobytes()
+        self.uint32(len(data) // 8)
+        self._align(8)
+        self.parts.append(data)
+        self.size += len(data)
 
     def float64s(self, values) -> None:
         raw = struct.pack(f"<{len(values)}d", *values)
@@ -172,6 +184,25 @@ class _CdrWriter:
 
     def data(self) -> bytes:
         return b"".join(self.parts)
+
+
+def encode_float64_multi_array(dimensions: Sequence[tuple[str, int, int]],
+                               values: Sequence[float] | np.ndarray) -> bytes:
+    """CDR (little endian) of std_msgs/msg/Float64MultiArray (data_offset 0).
+
+    Args:
+        dimensions: (label, size, stride) of each MultiArrayDimension.
+        values: the data, any sequence of floats.
+    """
+    out = _CdrWriter()
+    out.uint32(len(dimensions))
+    for label, size, stride in dimensions:
+        out.string(label)
+        out.uint32(size)
+        out.uint32(stride)
+    out.uint32(0)
+    out.float64_sequence(values)
+    return out.data()
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:

@@ -19,6 +19,13 @@ Pipeline for each accepted speed sample at time t:
 6. per stay: the alert level (OK, WARN, ERROR, NOT_ASSESSED) from the
    utilisation chosen by ``level_source``, with hysteresis.
 
+Steps 5 and 6 run as array operations over the stays that share a model's tables (all
+stays see the same wind; only their bearings differ): at least ``batch_min`` such stays
+go through the batch path of :mod:`margin` together, fewer are evaluated one by one,
+where numpy's per-call cost would exceed the work. Both give the same levels and change
+records; values agree to rounding (numpy's and the math module's sin may differ in the
+last bit), and test_monitor.py holds the one-by-one path as the reference.
+
 STALE: when no accepted pair arrived for ``stale_timeout`` seconds, every stay
 and the anemometer go STALE at exactly t_last + stale_timeout (a logical time,
 independent of when the check runs).
@@ -30,16 +37,29 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
 
+import numpy as np
+
 from . import parameters
-from .margin import Margin, MarginEvaluator
-from .mechanics.angles import TWO_PI, direction_reading_to_from, reading_offset, wrap_two_pi
+from .margin import Margin, MarginEvaluator, not_assessed_reason
+from .mechanics.angles import (
+    TWO_PI,
+    direction_reading_to_from,
+    reading_offset,
+    theta_from_direction,
+    wrap_two_pi,
+)
 from .mechanics.wind_profile import profile_factor
 from .parameters import ParameterError
 
 NS_PER_S = 1_000_000_000
+#: Stays sharing one model's tables are evaluated as arrays from this many on: a batch
+#: costs about 0.17 ms plus 0.3 us per stay, one stay alone about 9 us (numpy's fixed
+#: cost per call against Python's per stay), so below about 20 the loop is faster.
+BATCH_MIN_STAYS = 20
 
 
 class Level(IntEnum):
@@ -208,12 +228,81 @@ class WindAverage:
     samples: int
 
 
+_RESULT_FIELDS = tuple(f.name for f in fields(StayResult))  # its constructor's order
+
+
+class StayResults(Sequence):
+    """Every stay's :class:`StayResult` for one wind, in monitoring order.
+
+    A batch of stays keeps its results as arrays; its StayResult objects are built on
+    first access (the node needs them only when it publishes, at the output rate), and
+    :meth:`column` reads a field of every stay without building them.
+    """
+
+    def __init__(self, count: int) -> None:
+        self._count = count
+        self._single: list[tuple[int, StayResult]] = []
+        self._batches: list[tuple[_Batch, dict[str, np.ndarray]]] = []
+        self._objects: list[StayResult] | None = None
+
+    def add(self, index: int, result: StayResult) -> None:
+        """The result of the stay at position ``index``, evaluated alone."""
+        self._single.append((index, result))
+
+    def add_batch(self, batch: _Batch, arrays: dict[str, np.ndarray]) -> None:
+        """A batch's result arrays (see :meth:`WindMonitor._evaluate_batch`)."""
+        self._batches.append((batch, arrays))
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, index: int | slice):
+        return self._materialized()[index]
+
+    def __iter__(self) -> Iterator[StayResult]:
+        return iter(self._materialized())
+
+    def column(self, name: str) -> np.ndarray:
+        """Field ``name`` of every stay as floats (a level as its code)."""
+        out = np.empty(self._count)
+        for index, result in self._single:
+            out[index] = float(getattr(result, name))
+        for batch, arrays in self._batches:
+            out[batch.positions] = arrays[name]
+        return out
+
+    def _materialized(self) -> list[StayResult]:
+        if self._objects is None:
+            objects: list = [None] * self._count
+            for index, result in self._single:
+                objects[index] = result
+            for batch, arrays in self._batches:
+                for index, result in zip(batch.indices, _batch_objects(batch, arrays)):
+                    objects[index] = result
+            self._objects = objects
+        return self._objects
+
+
+def _batch_objects(batch: _Batch, arrays: dict[str, np.ndarray]) -> list[StayResult]:
+    """The StayResult objects of a batch's result arrays."""
+    set_index = arrays["set_index"].tolist()
+    set_names = {k: batch.evaluator.set_name(k) for k in set(set_index)}
+    sets = [set_names[k] for k in set_index]
+    assessed = arrays["assessed"].tolist()
+    columns = {
+        "assessed": assessed, "coefficient_set": sets, "name": batch.names,
+        "reason": ["" if ok else not_assessed_reason(name) for ok, name in zip(assessed, sets)],
+        "level": [_LEVELS[c] for c in arrays["level"].tolist()]}
+    return list(map(StayResult, *(
+        columns[name] if name in columns else arrays[name].tolist() for name in _RESULT_FIELDS)))
+
+
 @dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class Update:
     """Result of one accepted speed sample: the average and every stay's result."""
 
     wind: WindAverage
-    stays: list[StayResult]
+    stays: StayResults
     changes: list[LevelChange]
 
 
@@ -239,14 +328,27 @@ def next_level(previous: Level, utilization: float, warn: float, band: float) ->
     Rising is immediate; falling needs the utilisation ``band`` below the threshold
     of the level being left.
     """
-    raw = Level.ERROR if utilization >= 1.0 else Level.WARN if utilization >= warn else Level.OK
-    if previous not in (Level.OK, Level.WARN, Level.ERROR) or raw >= previous:
-        return raw
-    if previous == Level.ERROR and utilization >= 1.0 - band:
-        return Level.ERROR
-    if utilization >= warn - band:
-        return Level.WARN
-    return raw
+    return _LEVELS[_level_codes(previous, utilization, warn, band)]
+
+
+def _level_codes(previous, utilization, warn: float, band: float):
+    """The hysteresis rule on level codes, written with operators only so that one
+    expression serves a Python float and a numpy array of stays alike.
+
+    ``warn`` < 1 and ``band`` < ``warn``; a nan utilisation gives OK (the caller makes
+    it NOT_ASSESSED).
+    """
+    raw = (utilization >= 1.0) * 1 + (utilization >= warn) * 1  # 0 OK, 1 WARN, 2 ERROR
+    # Leaving OK/WARN/ERROR downwards; STALE and NOT_ASSESSED take the raw level.
+    falling = (previous <= Level.ERROR) & (raw < previous)
+    # Falling, WARN holds within the band below warn, ERROR within the band below 1 (the
+    # second term counts only where the first does: 1 - band > warn - band).
+    held = ((utilization >= warn - band) * 1
+            + ((previous == Level.ERROR) & (utilization >= 1.0 - band)) * 1)
+    return raw + falling * (held - raw)
+
+
+_LEVELS = tuple(Level)  # code -> Level without IntEnum's lookup (per stay and sample)
 
 
 class _RateLimiter:
@@ -309,21 +411,50 @@ class _Window:
         self._removed = 0
 
 
+class _Batch:
+    """Stays sharing one model's tables (their positions in the monitor's list), evaluated
+    together for one wind."""
+
+    def __init__(self, indices: list[int], stays: list[StaySpec]) -> None:
+        self.indices = indices
+        self.positions = np.array(indices)
+        self.names = [s.name for s in stays]
+        self.evaluator = stays[0].evaluator
+        self.bearings = np.array([s.evaluator.chord_bearing for s in stays])
+        # The stays' levels as codes, kept equal to the monitor's ``levels``.
+        self.codes = np.full(len(stays), int(Level.STALE), dtype=np.int64)
+
+
+def _batches(stays: list[StaySpec], batch_min: int) -> tuple[list[int], list[_Batch]]:
+    """(positions of the stays evaluated one by one, the batches of the others)."""
+    groups: dict[int, list[int]] = {}
+    for index, stay in enumerate(stays):
+        groups.setdefault(stay.evaluator.tables_id, []).append(index)
+    single = sorted(i for g in groups.values() if len(g) < batch_min for i in g)
+    return single, [_Batch(g, [stays[i] for i in g]) for g in groups.values()
+                    if len(g) >= batch_min]
+
+
 class WindMonitor:
     """Stateful monitor of a list of stays fed by one anemometer.
 
     Args:
         stays: the monitored stays.
         settings: behaviour (validated).
+        batch_min: stays sharing a model's tables are evaluated as arrays from this many
+            on (see the module docstring); ``len(stays) + 1`` evaluates every stay one by
+            one.
     """
 
-    def __init__(self, stays: list[StaySpec], settings: MonitorSettings) -> None:
+    def __init__(self, stays: list[StaySpec], settings: MonitorSettings,
+                 batch_min: int = BATCH_MIN_STAYS) -> None:
         if not stays:
             raise ValueError("at least one stay must be monitored")
         names = [s.name for s in stays]
         if len(set(names)) != len(names):
             raise ValueError("stay names must be unique")
         self.stays = list(stays)
+        self._single, self._batches = _batches(self.stays, batch_min)
         self.stats = InputStatistics()
         self._window = _Window(0)
         self.reconfigure(settings)
@@ -437,6 +568,8 @@ class WindMonitor:
             if level != Level.STALE:
                 changes.append(LevelChange(due, name, level, Level.STALE, text))
                 self.levels[name] = Level.STALE
+        for batch in self._batches:  # a new array: past results hold the old one
+            batch.codes = np.full_like(batch.codes, Level.STALE)
         return changes
 
     # -- evaluation ---------------------------------------------------------
@@ -465,43 +598,113 @@ class WindMonitor:
 
     def _evaluate(self, t_ns: int, changes: list[LevelChange]) -> Update:
         wind = self._average(t_ns)
-        s = self.settings
-        half = min(s.spread_factor * wind.direction_sigma, math.pi)
-        speed = wind.reference_speed
-        results = []
-        for stay in self.stays:
-            ev = stay.evaluator
-            theta = ev.theta_from_direction(wind.direction_from)
-            m = ev.evaluate(theta, speed)
-            least, spread_ok = ev.least_critical_speed(theta - half, 2.0 * half, speed)
-            if math.isnan(least):
-                least_margin = peak = math.nan
-            else:
-                least_margin = least - speed
-                peak = speed / least
-            # With "least", an assessed part of the spread drives the level even when
-            # the mean direction is not assessed: a predicted onset is never hidden.
-            driving = peak if s.level_source == "least" else m.utilization
-            previous = self.levels[stay.name]
-            if math.isnan(driving):
-                level = Level.NOT_ASSESSED
-                reason = f"{m.reason or 'not assessed'} (beta = {math.degrees(m.beta):.2f} deg)"
-            else:
-                level = next_level(previous, driving, s.warn_utilization, s.hysteresis)
-                reason = f"V/V_cr = {driving:.3f} ({s.level_source}), V = {speed:.2f} m/s"
-            if level != previous:
-                changes.append(LevelChange(t_ns, stay.name, previous, level, reason))
-                self.levels[stay.name] = level
-            results.append(StayResult(
-                m.theta, m.alpha, m.beta, m.critical_speed, m.margin, m.utilization,
-                m.damping_ratio, m.assessed, m.reason, m.coefficient_set, stay.name, least,
-                least_margin, peak, spread_ok, level))
+        half = min(self.settings.spread_factor * wind.direction_sigma, math.pi)
+        results = StayResults(len(self.stays))
+        found: list[tuple[int, LevelChange]] = []  # (stay position, change)
+        for index in self._single:
+            results.add(index, self._evaluate_stay(index, wind, half, found))
+        for batch in self._batches:
+            results.add_batch(batch, self._evaluate_batch(batch, wind, half, found))
+        found.sort(key=lambda item: item[0])  # changes in stay order, whatever the path
+        changes.extend(change for _, change in found)
         return Update(wind=wind, stays=results, changes=changes)
+
+    def _evaluate_stay(self, index: int, wind: WindAverage, half: float,
+                       found: list[tuple[int, LevelChange]]) -> StayResult:
+        """One stay's result (the reference path); its level change goes to ``found``."""
+        s = self.settings
+        speed = wind.reference_speed
+        stay = self.stays[index]
+        ev = stay.evaluator
+        theta = ev.theta_from_direction(wind.direction_from)
+        m = ev.evaluate(theta, speed)
+        least, spread_ok = ev.least_critical_speed(theta - half, 2.0 * half, speed)
+        if math.isnan(least):
+            least_margin = peak = math.nan
+        else:
+            least_margin = least - speed
+            peak = speed / least
+        # With "least", an assessed part of the spread drives the level even when
+        # the mean direction is not assessed: a predicted onset is never hidden.
+        driving = peak if s.level_source == "least" else m.utilization
+        previous = self.levels[stay.name]
+        if math.isnan(driving):
+            level = Level.NOT_ASSESSED
+        else:
+            level = next_level(previous, driving, s.warn_utilization, s.hysteresis)
+        if level != previous:
+            found.append((index, self._change(wind, stay.name, previous, level, driving,
+                                              m.reason, m.beta)))
+        return StayResult(
+            m.theta, m.alpha, m.beta, m.critical_speed, m.margin, m.utilization,
+            m.damping_ratio, m.assessed, m.reason, m.coefficient_set, stay.name, least,
+            least_margin, peak, spread_ok, level)
+
+    def _evaluate_batch(self, batch: _Batch, wind: WindAverage, half: float,
+                        found: list[tuple[int, LevelChange]]) -> dict[str, np.ndarray]:
+        """The result arrays of a batch's stays (fields of StayResult, ``set_index`` for
+        the set names, ``level`` as codes): the steps of :meth:`_evaluate_stay` as array
+        operations; level changes go to ``found``."""
+        s = self.settings
+        speed = wind.reference_speed
+        ev = batch.evaluator
+        theta = theta_from_direction(wind.direction_from, batch.bearings)
+        m = ev.evaluate_batch(theta, speed)
+        least, spread_ok = ev.least_critical_speed_batch(theta - half, 2.0 * half, speed)
+        with np.errstate(invalid="ignore"):
+            least_margin = least - speed  # nan stays nan
+            peak = speed / least
+            driving = peak if s.level_source == "least" else m["utilization"]
+            previous = batch.codes
+            codes = np.where(np.isnan(driving), Level.NOT_ASSESSED, _level_codes(
+                previous, driving, s.warn_utilization, s.hysteresis))
+        for k in np.flatnonzero(codes != previous).tolist():
+            name = batch.names[k]
+            set_name = ev.set_name(int(m["set_index"][k]))
+            reason = "" if m["assessed"][k] else not_assessed_reason(set_name)
+            found.append((batch.indices[k], self._change(
+                wind, name, self.levels[name], _LEVELS[codes[k]], float(driving[k]), reason,
+                float(m["beta"][k]))))
+        batch.codes = codes
+        m.update(least_critical_speed=least, least_margin=least_margin,
+                 peak_utilization=peak, spread_assessed=spread_ok, level=codes)
+        return m
+
+    def _change(self, wind: WindAverage, name: str, previous: Level, level: Level,
+                driving: float, reason: str, beta: float) -> LevelChange:
+        """The record of ``name``'s level change (applied to :attr:`levels`)."""
+        self.levels[name] = level
+        if level == Level.NOT_ASSESSED:
+            text = f"{reason or 'not assessed'} (beta = {math.degrees(beta):.2f} deg)"
+        else:
+            text = (f"V/V_cr = {driving:.3f} ({self.settings.level_source}), "
+                    f"V = {wind.reference_speed:.2f} m/s")
+        return LevelChange(wind.time_ns, name, previous, level, text)
 
 
 #: Per-stay output topics (under ``<stay>/``), in publishing order.
 OUTPUT_TOPICS = ("margin", "utilization", "critical_speed", "damping_ratio", "least_margin",
                  "alpha", "beta")
+#: The fleet message (one per published update, every stay): its topic, and its columns,
+#: the per-stay topics' values (nan where a topic is not published) and the level code.
+FLEET_TOPIC = "fleet"
+FLEET_FIELDS = (*OUTPUT_TOPICS, "level")
+
+
+def fleet_layout(names: tuple[str, ...]) -> tuple[tuple[str, int, int], ...]:
+    """(label, size, stride) of the fleet message's dimensions, as in
+    std_msgs/MultiArrayDimension: the stays (rows, labelled ``"stay: a,b,..."`` in
+    monitoring order) and the fields (columns, ``"field: margin,..."``). ROS names hold
+    no comma, so the labels name every row and column unambiguously."""
+    width = len(FLEET_FIELDS)
+    return ((f"stay: {','.join(names)}", len(names), len(names) * width),
+            (f"field: {','.join(FLEET_FIELDS)}", width, width))
+
+
+def fleet_values(update: Update) -> np.ndarray:
+    """The fleet message's data for ``update``: row-major, one row per stay, the columns
+    of :data:`FLEET_FIELDS` (level as its code, :class:`Level`)."""
+    return np.column_stack([update.stays.column(name) for name in FLEET_FIELDS]).ravel()
 
 
 def published_values(result: StayResult) -> list[tuple[str, float]]:

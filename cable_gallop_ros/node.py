@@ -5,8 +5,12 @@ QoS) and publishes, per stay under the node's namespace:
 
     <stay>/margin, utilization, critical_speed, least_margin, alpha, beta,
     damping_ratio                         std_msgs/Float64 (SI; angles in rad)
+    fleet                                 std_msgs/Float64MultiArray (every stay, labelled)
     /diagnostics                          diagnostic_msgs/DiagnosticArray
     alerts                                std_msgs/String (JSON), reliable + transient local
+
+The stay values go out at ``output_rate``; the messages are published as the CDR the
+recorder writes (:mod:`recording`), so a recording holds the published bytes.
 
 Every decision (averages, margins, levels, what to publish and when, the status
 texts) is made in the ROS-free core; this module adapts messages, parameters and
@@ -18,10 +22,11 @@ in the post-set callback. Nothing in the package imports this module.
 from __future__ import annotations
 
 import difflib
+import gc
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -34,12 +39,13 @@ from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from std_msgs.msg import Float32, Float64, String
+from std_msgs.msg import Float32, Float64, Float64MultiArray, String
 
 from . import parameters
-from .bag import BagError, decode_scalar
+from .bag import BagError, decode_scalar, encode_diagnostic_array, encode_float64
 from .errors import UserError
 from .monitor import (
+    FLEET_TOPIC,
     OUTPUT_TOPICS,
     LevelChange,
     MonitorSettings,
@@ -48,7 +54,7 @@ from .monitor import (
     published_values,
 )
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
-from .recording import DIAGNOSTICS_TOPIC
+from .recording import DIAGNOSTICS_TOPIC, fleet_message
 from .ros_process import ros_process
 from .session import MonitorSession
 from .status import (
@@ -62,6 +68,14 @@ from .status import (
 from .stays import check_stay_names, load_stays
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
+#: The topics of this many stays exist when the node reports ready; the others' are
+#: created after, a slice of TOPIC_SLICE seconds every TOPIC_TICK seconds (steady
+#: clock). A publisher costs more the more the process has (the graph announces each new
+#: one with the list of all), so 7 x 1000 of them take seconds, which the monitoring,
+#: the alerts, /diagnostics and the fleet message need not wait for.
+EAGER_STAYS = 50
+TOPIC_SLICE = 0.02
+TOPIC_TICK = 0.025
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
 # The input transport counters. Sequence gaps count every sample a publisher sent that
 # never reached the monitor (dropped on the way or by the input queue when full); the
@@ -125,7 +139,7 @@ class GallopMonitorNode(Node):
         if p["record_path"]:
             self._start_recording(p, stays)
         self.session = MonitorSession(WindMonitor(stays, settings), self, label,
-                                      p["hardware_id"])
+                                      p["hardware_id"], p["output_rate"])
         self._create_outputs(stays)
         self._create_inputs(p)
         self.add_on_set_parameters_callback(self._validate_change)
@@ -194,16 +208,16 @@ class GallopMonitorNode(Node):
     def _declare(self, name: str, spec: Parameter):
         """Declare ``name`` and return its value, checked by the schema.
 
-        The value is first read under a descriptor without range or read-only flag, so
-        the schema (not rclpy) words a refusal with the user's own value; the full
-        descriptor, ranges included for ``ros2 param describe``, is declared after.
+        The value given at start (the override, else the default) is checked before the
+        parameter is declared with its full descriptor, ranges included for ``ros2 param
+        describe``: the schema, not rclpy, words a refusal with the user's own value, and
+        each parameter is declared once (a fleet of stays has thousands).
         """
-        probe = ParameterDescriptor(name=name, dynamic_typing=True)
-        value = self.declare_parameter(name, spec.default, probe).value
+        override = self._parameter_overrides.get(name)
+        value = spec.default if override is None else override.value
         problem = spec.problem(value, name)
         if problem:
             raise ParameterError(problem)
-        self.undeclare_parameter(name)
         self.declare_parameter(name, spec.default, _descriptor(name, spec))
         return spec.coerce(value)
 
@@ -242,18 +256,43 @@ class GallopMonitorNode(Node):
         # No QoS-event handlers on the outputs: each handler is a waitable the executor
         # re-adds to its wait set on every spin, which with hundreds of stays costs more
         # than the monitoring itself.
-        quiet = PublisherEventCallbacks(use_default_callbacks=False)
-        self._stay_publishers = {
-            stay.name: {topic: self.create_publisher(Float64, f"{stay.name}/{topic}", 10,
-                                                     event_callbacks=quiet)
-                        for topic in OUTPUT_TOPICS}
-            for stay in stays}
+        self._quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._names = tuple(stay.name for stay in stays)
+        self._fleet = self.create_publisher(Float64MultiArray, FLEET_TOPIC, 10,
+                                            event_callbacks=self._quiet)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10,
-                                                  event_callbacks=quiet)
+                                                  event_callbacks=self._quiet)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._alerts = self.create_publisher(String, "alerts", latched, event_callbacks=quiet)
-        self._float = Float64()
+        self._alerts = self.create_publisher(String, "alerts", latched,
+                                             event_callbacks=self._quiet)
+        # Per stay, in monitoring order: its topic -> publisher, None until created.
+        self._stay_publishers: list[dict | None] = [None] * len(stays)
+        self._created = 0
+        while self._created < min(EAGER_STAYS, len(stays)):
+            self._create_stay_topics()
+        if self._created < len(stays):
+            steady = Clock(clock_type=ClockType.STEADY_TIME)  # runs without /clock too
+            self._topic_timer = self.create_timer(TOPIC_TICK, self._create_topic_slice,
+                                                  clock=steady)
+
+    def _create_stay_topics(self) -> None:
+        """The per-stay publishers of the next stay without them."""
+        name = self._names[self._created]
+        self._stay_publishers[self._created] = {
+            topic: self.create_publisher(Float64, f"{name}/{topic}", 10,
+                                         event_callbacks=self._quiet)
+            for topic in OUTPUT_TOPICS}
+        self._created += 1
+
+    def _create_topic_slice(self) -> None:
+        """Create stay topics for TOPIC_SLICE seconds; stop the timer when all exist."""
+        end = time.monotonic() + TOPIC_SLICE
+        while self._created < len(self._names) and time.monotonic() < end:
+            self._create_stay_topics()
+        if self._created == len(self._names):
+            self.destroy_timer(self._topic_timer)
+            self.get_logger().info(f"topics of all {self._created} stays created")
 
     def _create_inputs(self, p: dict) -> None:
         # Sensor-data QoS (best effort, volatile) with a deeper history than its default
@@ -440,48 +479,43 @@ class GallopMonitorNode(Node):
                         f"{stalled:.0f} s", throttle_duration_sec=30.0)
             statuses.append(clock_status(self._label, stalled,
                                          self.monitor.stats.rejected["no_clock"]))
-        self._diagnostics.publish(self._diagnostic_array(statuses, self._now_ns()))
+        self._diagnostics.publish(encode_diagnostic_array(self._now_ns(), statuses))
 
     # -- outputs (the session's Outputs) --------------------------------------
 
     def publish_update(self, update: Update) -> None:
-        out = self._float
-        for result in update.stays:
-            publishers = self._stay_publishers[result.name]
+        # The fleet message first: one message, at once, however many stays follow.
+        self._fleet.publish(fleet_message(update, self._names))
+        for result, publishers in zip(update.stays, self._stay_publishers):
+            if publishers is None:
+                break  # this stay's topics (and those after) are not created yet
             for topic, value in published_values(result):
-                out.data = value
-                publishers[topic].publish(out)
+                publishers[topic].publish(encode_float64(value))
         if self._recorder is not None:
             self._recorder.record_update(update)
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
-        log = self.get_logger()
+        # One log call per severity, a line per change: rclpy spends about 0.3 ms per call
+        # (it inspects the caller's frame), and a fleet coming back from STALE changes
+        # every stay at once.
+        lines: dict[str, list[str]] = {}
         for change in changes:
-            # One call site per severity: rclpy refuses a site whose severity changes.
-            severity, line = log_severity(change), change_text(change)
-            if severity == "error":
-                log.error(line)
-            elif severity == "warning":
-                log.warning(line)
-            else:
-                log.info(line)
+            lines.setdefault(log_severity(change), []).append(change_text(change))
+        log = self.get_logger()
+        # One call site per severity: rclpy refuses a site whose severity changes.
+        if "error" in lines:
+            log.error("\n".join(lines["error"]))
+        if "warning" in lines:
+            log.warning("\n".join(lines["warning"]))
+        if "info" in lines:
+            log.info("\n".join(lines["info"]))
         self._alerts.publish(String(data=text))
         if self._recorder is not None:
             self._recorder.record_alert(text, t_ns)
 
-    @staticmethod
-    def _diagnostic_array(array: list[Status], t_ns: int) -> DiagnosticArray:
-        msg = DiagnosticArray()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        msg.status = [
-            DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message,
-                             hardware_id=s.hardware_id,
-                             values=[KeyValue(key=k, value=v) for k, v in s.values])
-            for s in array]
-        return msg
-
     def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
-        self._diagnostics.publish(self._diagnostic_array(array, t_ns))
+        # As CDR: building thousands of KeyValue objects per array would cost more.
+        self._diagnostics.publish(encode_diagnostic_array(t_ns, array))
         if self._recorder is not None:
             self._recorder.record_diagnostics(array, t_ns)
             self._recorder.flush_if_due()
@@ -497,6 +531,9 @@ def main(args: list[str] | None = None) -> int:
     try:
         with ros_process(sys.argv if args is None else args) as stop:
             node = GallopMonitorNode()
+            # What start-up built (models, tables, publishers) lives as long as the node:
+            # kept out of the collector's scans, which would otherwise walk it all the time.
+            gc.freeze()
             executor = SingleThreadedExecutor()
             executor.add_node(node)
             try:
