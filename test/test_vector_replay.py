@@ -482,3 +482,73 @@ def test_speed_and_direction_of_different_types(two_stays, tmp_path):
     stream, vector = both(path, two_stays, MonitorSettings())
     assert "error" not in stream and stream["updates"] > 100
     assert_same(stream, vector)
+
+
+# ---------------------------------------------------------------------------
+# a fleet: the streaming monitor evaluates stays sharing a model's tables as arrays
+
+
+@pytest.fixture(scope="module")
+def fleet(seed_model):
+    """BATCH_MIN_STAYS + 4 stays of one model, their chords every 15 degrees: the node's
+    monitor takes them through its batch path (monitor._evaluate_batch)."""
+    from cable_gallop_ros.monitor import BATCH_MIN_STAYS
+
+    evaluator = MarginEvaluator(seed_model)
+    return [StaySpec(f"s{k:02d}", evaluator.oriented(math.radians(15.0 * k)))
+            for k in range(BATCH_MIN_STAYS + 4)]
+
+
+def test_a_fleet_on_the_batch_path_gives_the_same_summary_and_rows(fleet, tmp_path):
+    from cable_gallop_ros.monitor import WindMonitor
+
+    assert WindMonitor(fleet, MonitorSettings())._batches  # the batch path, not stay by stay
+    f = Faults(seed=21, seconds=60.0, rate=10.0, gaps=1, bursts=1, disorder=2, duplicates=2,
+               bad=2, undecodable=1, float32=False, big_endian=False, lonely_speeds=1)
+    path = write_events(tmp_path / "fleet.mcap", generated_events(f), "std_msgs/msg/Float64")
+    for which in (0, 1, 2):
+        stream, vector = both(path, fleet, SETTINGS[which])
+        assert "error" not in stream
+        assert_same(stream, vector)
+        # the stays face different winds: not one level history repeated 24 times
+        histories = {tuple((c["time"], c["to"]) for c in stream["changes"] if c["name"] == s.name)
+                     for s in fleet}
+        assert len(histories) > 3
+    rows = []
+    for engine in ("stream", "vector"):
+        out = tmp_path / f"{engine}.csv"
+        replay_bag(path, fleet, SETTINGS[1], engine=engine, csv_path=str(out))
+        rows.append(read_rows(out))
+    assert len(rows[0]) > 100 * len(fleet)
+    assert_rows_close(*rows)
+
+
+def test_output_rate_thins_only_the_recorded_topics(two_stays, tmp_path):
+    """output_rate decimates what the node publishes (the MCAP's per-stay topics and fleet
+    message), not what a replay accounts: the summary and the CSV hold every pair, equal
+    whatever the rate and the engine."""
+    from cable_gallop_ros.replay import DiagnosticsNaming
+
+    bag, settings = BAGS / "storm.mcap", MonitorSettings()
+    summaries, rows, fleet_messages = {}, {}, {}
+    for rate in (0.0, 2.0):
+        naming = DiagnosticsNaming(output_rate=rate)
+        for engine in ("stream", "vector"):
+            out = tmp_path / f"{engine}{rate}.csv"
+            summaries[rate, engine] = replay_bag(bag, two_stays, settings, engine=engine,
+                                                 csv_path=str(out), naming=naming).to_json()
+            rows[rate, engine] = read_rows(out)
+        mcap = tmp_path / f"out{rate}.mcap"
+        replay_bag(bag, two_stays, settings, mcap_path=str(mcap), naming=naming)
+        with open(mcap, "rb") as handle:
+            fleet_messages[rate] = sum(
+                1 for _, channel, _ in make_reader(handle).iter_messages()
+                if channel.topic == "/fleet")
+    first = summaries[0.0, "stream"]
+    assert all(s == first for s in summaries.values())
+    for engine in ("stream", "vector"):
+        assert rows[2.0, engine] == rows[0.0, engine]
+    assert_rows_close(rows[0.0, "stream"], rows[0.0, "vector"])
+    assert len(rows[0.0, "stream"]) == first["updates"] * len(two_stays)
+    assert fleet_messages[0.0] == first["updates"]  # every pair published at rate 0
+    assert 0 < fleet_messages[2.0] < fleet_messages[0.0] / 4  # the storm's wind is 20 Hz
