@@ -34,6 +34,8 @@ from .monitor import NS_PER_S
 from .replay import ReplaySetup, replay_bag
 
 WARN_OR_WORSE = ("WARN", "ERROR")
+#: How long connecting to a Dask scheduler may take before it counts as unreachable [s].
+CONNECT_TIMEOUT_S = 10.0
 
 
 class ArchiveError(UserError, ValueError):
@@ -77,16 +79,29 @@ class BagResult:
 
     Attributes:
         bag: the bag (a file or a rosbag2 folder); summary:
-            :meth:`replay.ReplaySummary.to_json`.
-        table: time per stay, sector, speed bin and level.
+            :meth:`replay.ReplaySummary.to_json` (empty when the bag failed).
+        table: time per stay, sector, speed bin and level (None when the bag failed).
         seconds: wall time of the replay [s]; size: the bag's size [bytes].
+        error: why the bag could not be replayed at all (a file that is not MCAP, no
+            readable wind message, an unreadable file), None when it was replayed.
     """
 
     bag: str
     summary: dict
-    table: ExceedanceTable
+    table: ExceedanceTable | None
     seconds: float
     size: int
+    error: str | None = None
+
+    @property
+    def wind_messages(self) -> int:
+        """Wind messages replayed (0 for a bag that failed)."""
+        return self.summary.get("wind_messages", 0)
+
+    @property
+    def start_time(self) -> float | None:
+        """The bag's first message [s, bag clock], None if it failed or had none."""
+        return self.summary.get("start_time")
 
 
 @dataclass(frozen=True)
@@ -100,16 +115,36 @@ class ReplayOptions:
 
 def replay_one(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = ReplayOptions(),
                 progress: Callable[[int, int], None] | None = None) -> BagResult:
-    """Replay one bag from a fresh monitor (see the module docstring)."""
+    """Replay one bag from a fresh monitor (see the module docstring).
+
+    A bag that cannot be replayed at all (not MCAP, cut before its first chunk, no
+    readable wind, unreadable) is a result with ``error`` set, not an exception: one
+    bad file does not stop an archive. Damaged chunks and truncation within a bag are
+    the summary's ``losses``.
+    """
     started = time.perf_counter()
     names = [s.name for s in setup.stays]
     accumulator = ExceedanceAccumulator(names, int(round(setup.settings.stale_timeout
                                                          * NS_PER_S)))
-    summary = replay_bag(bag, setup.stays, setup.settings, options.speed_topic,
-                         options.direction_topic, progress=progress, naming=setup.naming,
-                         engine=options.engine, exceedance=accumulator)
+    try:
+        size = bag_size(bag)
+        summary = replay_bag(bag, setup.stays, setup.settings, options.speed_topic,
+                             options.direction_topic, progress=progress,
+                             naming=setup.naming, engine=options.engine,
+                             exceedance=accumulator)
+    except (BagError, OSError) as exc:
+        return BagResult(str(bag), {}, None, time.perf_counter() - started,
+                         _size_or_zero(bag), error=str(exc) or type(exc).__name__)
     return BagResult(str(bag), summary.to_json(), accumulator.table,
-                     time.perf_counter() - started, bag_size(bag))
+                     time.perf_counter() - started, size)
+
+
+def _size_or_zero(bag: str | Path) -> int:
+    """The bag's size [bytes], 0 when it cannot be measured (it is gone)."""
+    try:
+        return bag_size(bag)
+    except (BagError, OSError):
+        return 0
 
 
 _WORKER: dict = {}
@@ -144,12 +179,12 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
     Returns:
         The results sorted by start time, then path: the same whatever the workers.
     """
-    total = sum(bag_size(b) for b in bags)
+    total = sum(_size_or_zero(b) for b in bags)
     done = [0, 0]
 
     def finished(result: BagResult) -> BagResult:
         done[0] += result.size
-        done[1] += result.summary["wind_messages"]
+        done[1] += result.wind_messages
         if progress is not None:
             progress(done[0], total, done[1])
         return result
@@ -167,8 +202,7 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
                                  initargs=(setup, options)) as pool:
             futures = [pool.submit(_replay_in_worker, str(b)) for b in bags]
             results = [finished(f.result()) for f in as_completed(futures)]
-    return sorted(results, key=lambda r: (r.summary["start_time"] is None,
-                                          r.summary["start_time"] or 0.0, r.bag))
+    return sorted(results, key=lambda r: (r.start_time is None, r.start_time or 0.0, r.bag))
 
 
 def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
@@ -182,7 +216,7 @@ def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
         client = scheduler
     else:
         try:
-            client = Client(scheduler, timeout=10)
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ArchiveError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
     try:
@@ -271,20 +305,35 @@ class ArchiveSummary:
 
 
 def merge(results: list[BagResult]) -> ArchiveSummary:
-    """The archive's summary from per-bag results already in time order."""
+    """The archive's summary from per-bag results already in time order. A bag that
+    failed is listed with its ``error`` (and among the losses) and adds nothing else.
+
+    Raises:
+        ArchiveError: no results, or no bag could be replayed.
+    """
     if not results:
         raise ArchiveError("no bags to merge")
-    names = list(results[0].summary["stays"])
+    replayed = [r for r in results if r.error is None]
+    if not replayed:
+        raise ArchiveError("no bag could be replayed: " + "; ".join(
+            f"{r.bag}: {r.error}" for r in results))
+    names = list(replayed[0].summary["stays"])
     merged = ArchiveSummary([], {n: StayArchive() for n in names},
-                            ExceedanceTable.empty(names, results[0].table.sectors,
-                                                  results[0].table.speed_edges))
+                            ExceedanceTable.empty(names, replayed[0].table.sectors,
+                                                  replayed[0].table.speed_edges))
     starts, ends = [], []
     for r in results:
+        if r.error is not None:
+            merged.bags.append({"bag": r.bag, "start_time": None, "end_time": None,
+                                "duration": None, "wind_messages": 0, "updates": 0,
+                                "losses": [], "error": r.error})
+            merged.losses.append(f"{r.bag}: not replayed: {r.error}")
+            continue
         s = r.summary
         merged.bags.append({"bag": r.bag, "start_time": s["start_time"],
                             "end_time": s["end_time"], "duration": s["duration"],
                             "wind_messages": s["wind_messages"], "updates": s["updates"],
-                            "losses": s["losses"]})
+                            "losses": s["losses"], "error": None})
         merged.wind_messages += s["wind_messages"]
         merged.updates += s["updates"]
         merged.table = merged.table + r.table

@@ -22,7 +22,7 @@ from cable_gallop_ros.archive import (
     merge,
     replay_archive,
 )
-from cable_gallop_ros.bag import BagError
+from cable_gallop_ros.bag import BagError, BagWriter, ReadReport, read_bag
 from cable_gallop_ros.model_file import load_model
 from cable_gallop_ros.replay import replay_bag, replay_setup
 from cable_gallop_ros.wind_source import archive_recipes, write_recipe_bag
@@ -240,3 +240,97 @@ def test_progress_across_bags_shows_rate_and_eta_on_a_terminal(monkeypatch, caps
     err = capsys.readouterr().err
     assert "50.0%" in err and "0.20 M msg/s" in err and "ETA 0:10" in err
     assert "100.0%" in err and err.endswith("\n")
+
+
+def _flip_chunk(path: Path, index: int) -> int:
+    """Corrupt chunk ``index`` of an MCAP file (its CRC fails); returns its offset."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        chunk = make_reader(stream).get_summary().chunk_indexes[index]
+    raw = bytearray(path.read_bytes())
+    where = chunk.chunk_start_offset + chunk.chunk_length - 24
+    raw[where:where + 8] = bytes(b ^ 0xFF for b in raw[where:where + 8])
+    path.write_bytes(bytes(raw))
+    return chunk.chunk_start_offset
+
+
+def test_bad_bags_in_an_archive_are_named_not_fatal(archive, tmp_path):
+    """A cut bag and one with a damaged chunk replay with their losses named; a file that
+    is not MCAP and an empty one are listed as not replayed; the rest is merged, the same
+    serially and on two processes."""
+    folder, params = archive
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    raw = (folder / "day0.mcap").read_bytes()
+    (bad / "a_cut.mcap").write_bytes(raw[:len(raw) // 2])
+    with BagWriter(bad / "b_damaged.mcap", chunk_size=32768) as out:  # several chunks
+        channels = {}
+        for msg in read_bag(folder / "day1.mcap", ReadReport()):
+            if msg.topic not in channels:
+                channels[msg.topic] = out.channel(msg.topic, msg.type_name, "sensor")
+            out.write(channels[msg.topic], msg.log_time, msg.data)
+    offset = _flip_chunk(bad / "b_damaged.mcap", 1)
+    (bad / "c_text.mcap").write_text("not a bag\n", encoding="utf-8")
+    (bad / "d_empty.mcap").write_bytes(b"")
+    setup = replay_setup(params)
+    serial = merge(replay_archive(archive_bags([bad]), setup)).to_json()
+    assert merge(replay_archive(archive_bags([bad]), setup, jobs=2)).to_json() == serial
+    by_name = {Path(b["bag"]).name: b for b in serial["bags"]}
+    assert by_name["a_cut.mcap"]["error"] is None and by_name["b_damaged.mcap"]["error"] is None
+    assert by_name["c_text.mcap"]["error"] and by_name["d_empty.mcap"]["error"]
+    losses = "\n".join(serial["losses"])
+    assert "a_cut.mcap: file is truncated" in losses
+    assert f"b_damaged.mcap: chunk at byte {offset} skipped" in losses
+    assert "c_text.mcap: not replayed: " in losses and "d_empty.mcap: not replayed: " in losses
+    whole = replay_bag(folder / "day1.mcap", setup.stays, setup.settings).to_json()
+    assert 0 < by_name["b_damaged.mcap"]["wind_messages"] < whole["wind_messages"]
+    assert serial["wind_messages"] == (by_name["a_cut.mcap"]["wind_messages"]
+                                       + by_name["b_damaged.mcap"]["wind_messages"])
+    result = run_cli("replay", bad, "--params", params)
+    assert result.returncode == 0, result.stderr
+    assert "c_text.mcap: not replayed" in result.stdout and "a_cut.mcap: file is" in result.stdout
+    (bad / "a_cut.mcap").unlink()
+    (bad / "b_damaged.mcap").unlink()
+    nothing = run_cli("replay", bad, "--params", params)  # nothing readable: one line, status 2
+    assert nothing.returncode == 2 and len(nothing.stderr.strip().splitlines()) == 1
+    assert "no bag could be replayed" in nothing.stderr and "c_text.mcap" in nothing.stderr
+
+
+def test_a_dead_dask_scheduler_is_one_line(archive, monkeypatch):
+    import socket
+
+    from cable_gallop_ros import archive as archive_module
+
+    folder, params = archive
+    with socket.socket() as probe:  # a port on this machine with nobody listening
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    monkeypatch.setattr(archive_module, "CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(archive_module.ArchiveError) as caught:
+        replay_archive(archive_bags([folder]), replay_setup(params),
+                       scheduler=f"tcp://127.0.0.1:{port}")
+    text = str(caught.value)
+    assert text.startswith(f"cannot reach the Dask scheduler tcp://127.0.0.1:{port}")
+    assert "\n" not in text
+
+
+def test_compare_with_a_second_parameter_file(archive, tmp_path):
+    """--compare PARAMS_B: configuration B from its own file, side by side with A."""
+    folder, params = archive
+    params_b = tmp_path / "b.yaml"
+    params_b.write_text(params.read_text(encoding="utf-8").replace(
+        "    stays:\n", "    warn_utilization: 0.5\n    stays:\n"), encoding="utf-8")
+    result = run_cli("replay", folder, "--params", params, "--compare", params_b, "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    files = archive_bags([folder])
+    a = merge(replay_archive(files, replay_setup(params)))
+    b = merge(replay_archive(files, replay_setup(params, ["warn_utilization=0.5"])))
+    assert data["A"] == json.loads(json.dumps(a.to_json()))
+    assert data["B"] == json.loads(json.dumps(b.to_json()))
+    assert data["difference"] == json.loads(json.dumps(compare(a, b)))
+    assert data["difference"]["turned"]["hours_in_level"]["WARN"] > 0.0
+    text = run_cli("replay", folder, "--params", params, "--compare", params_b)
+    assert text.returncode == 0, text.stderr
+    assert "configuration A:" in text.stdout and "configuration B:" in text.stdout
