@@ -1,8 +1,9 @@
 """Archives: many bags replayed in parallel (local processes, a local Dask cluster) give
 the same merged result as one by one, and the merged summary adds up the bags'.
 
-The archive is generated here (a few days of a few hours at 1 Hz); the 30-day run at
-20 Hz is in benchmarks/bench_replay.py.
+The archives are generated here: four days of 1.5 h at 1 Hz (folders, rosbag2 folders,
+commands), and 30 one-day bags of 24 h at 0.25 Hz (reduced from 20 Hz for test time;
+benchmarks/bench_replay.py replays 30 days at 5 Hz, 26 M messages).
 """
 
 from __future__ import annotations
@@ -334,3 +335,49 @@ def test_compare_with_a_second_parameter_file(archive, tmp_path):
     text = run_cli("replay", folder, "--params", params, "--compare", params_b)
     assert text.returncode == 0, text.stderr
     assert "configuration A:" in text.stdout and "configuration B:" in text.stdout
+
+
+# ---------------------------------------------------------------------------
+# thirty days
+
+
+MONTH_RATE = 0.25  # Hz: reduced from the anemometers' 20 Hz for test time (bench_replay
+#                    replays 30 days at 5 Hz); 4 s between pairs, within stale_timeout
+
+
+@pytest.fixture(scope="module")
+def month(tmp_path_factory):
+    """A generated archive of 30 one-day bags, 24 h each at MONTH_RATE (1.3 M messages),
+    written two at a time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    folder = tmp_path_factory.mktemp("month")
+    days = archive_recipes(30, hours=24.0, rate=MONTH_RATE, seed=30)
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(lambda k: write_recipe_bag(days[k], folder / f"day{k:02d}.mcap"),
+                      range(len(days))))
+    return folder
+
+
+def test_thirty_days_in_parallel_and_on_dask_give_identical_results(month, archive):
+    from distributed import Client, LocalCluster
+
+    _, params = archive
+    setup = replay_setup(params)
+    files = archive_bags([month])
+    assert len(files) == 30
+    serial = merge(replay_archive(files, setup)).to_json()
+    for jobs in (2, 3):
+        assert merge(replay_archive(files, setup, jobs=jobs)).to_json() == serial, jobs
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        assert merge(replay_archive(files, setup, scheduler=client)).to_json() == serial
+    assert [Path(b["bag"]).name for b in serial["bags"]] == [f.name for f in files]
+    assert serial["wind_messages"] == pytest.approx(30 * 86400 * MONTH_RATE * 2, rel=1e-3)
+    assert serial["covered_seconds"] == pytest.approx(30 * 86400.0, rel=1e-3)
+    assert serial["span_seconds"] == pytest.approx(30 * 86400.0, rel=1e-3)
+    for name, stay in serial["stays"].items():
+        hours = sum(stay["hours_in_level"].values())
+        assert hours == pytest.approx(serial["covered_seconds"] / 3600.0, rel=1e-9), name
+        assert stay["warn_or_worse_episodes"]["count"] > 0, name  # storms reach the stays
+        assert stay["least_margin_bag"] in {b["bag"] for b in serial["bags"]}
