@@ -162,6 +162,10 @@ def test_replay_command_on_an_archive(archive, tmp_path):
     assert len(data["bags"]) == 3 and set(data["stays"]) == {"seed_2c", "turned"}
     rows = list(csv.reader(stats.open(encoding="utf-8")))
     assert rows[0][:3] == ["stay", "sector_from_deg", "sector_to_deg"] and len(rows) > 4
+    named = run_cli("replay", folder / "rosbag", folder / "day1.mcap", folder / "day0.mcap",
+                    "--params", params, "--json")  # several bags named: the same archive
+    assert named.returncode == 0, named.stderr
+    assert json.loads(named.stdout) == data
     compared = run_cli("replay", folder, "--params", params, "--compare-set",
                        "hysteresis=0.0", "--json")
     assert compared.returncode == 0, compared.stderr
