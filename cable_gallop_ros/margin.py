@@ -37,6 +37,7 @@ import bisect
 import copy
 import math
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import NamedTuple
@@ -269,9 +270,9 @@ class MarginEvaluator:
             "cos_phi": math.cos(inclination),
             "sin_phi": math.sin(inclination),
             "count": count,
-            "least": _sparse(least_node, np.minimum, np.inf).ravel(),
-            "highest_low": _sparse(low, np.maximum, -np.inf).ravel(),
-            "lowest_high": _sparse(high, np.minimum, np.inf).ravel(),
+            "least": sparse_table(least_node, np.minimum, np.inf).ravel(),
+            "highest_low": sparse_table(low, np.maximum, -np.inf).ravel(),
+            "lowest_high": sparse_table(high, np.minimum, np.inf).ravel(),
             "unassessed_before": np.concatenate(
                 [[0], np.cumsum(~assessed)]).astype(np.int64),
         }
@@ -513,8 +514,11 @@ def _least_over_arcs(xp, t, theta_low, width, speed):
     return xp.where(none, math.nan, least), whole
 
 
-def _sparse(values: np.ndarray, combine, pad: float) -> np.ndarray:
-    """Sparse table S with S[k, i] = combine(values[i : i + 2**k]) (``pad`` past the end)."""
+def sparse_table(values: np.ndarray, combine: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 pad: float) -> np.ndarray:
+    """Sparse table S with S[k, i] = combine(values[i : i + 2**k]) (``pad`` past the end),
+    for range minima or maxima in two lookups (the lookup tables here, the vector
+    engine's arc bounds)."""
     levels = [np.asarray(values, dtype=float)]
     span = 1
     while 2 * span <= len(values):

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .margin import NODE_SNAP, MarginEvaluator
+from .margin import NODE_SNAP, MarginEvaluator, sparse_table
 from .mechanics.angles import TWO_PI, reading_offset, wrap_two_pi
 from .monitor import (
     NS_PER_S,
@@ -517,20 +517,6 @@ def bounded_averages(time, sums, error, count, speed_factor: float) -> WindBound
                       sigma_high * (1.0 + 1e-12) + 1e-300, known)
 
 
-def _sparse(values: np.ndarray, combine, pad: float) -> np.ndarray:
-    """Sparse table S with S[k, i] = combine(values[i : i + 2**k]) (``pad`` past the end)
-    (margin.py has one too, but its internals are its own)."""
-    levels = [values]
-    span = 1
-    while 2 * span <= len(values):
-        previous = levels[-1]
-        shifted = np.full_like(previous, pad)
-        shifted[: len(previous) - span] = previous[span:]
-        levels.append(combine(previous, shifted))
-        span *= 2
-    return np.vstack(levels)
-
-
 class ArcBounds:
     """Bounds of :meth:`margin.MarginEvaluator.least_critical_speed` over any arc at any
     speed in an interval, from fixed bins of theta (each computed once with the public
@@ -566,10 +552,10 @@ class ArcBounds:
         speed_low, speed_high = evaluator.valid_speeds_over_arc_batch(low, width)
         assessed = ~np.isnan(least)
         # three turns: no wrapping
-        self.table = _sparse(np.tile(np.where(assessed, least, np.inf), 3), np.minimum,
+        self.table = sparse_table(np.tile(np.where(assessed, least, np.inf), 3), np.minimum,
                              np.inf)
-        self.speed_low = _sparse(np.tile(speed_low, 3), np.maximum, -np.inf)
-        self.speed_high = _sparse(np.tile(speed_high, 3), np.minimum, np.inf)
+        self.speed_low = sparse_table(np.tile(speed_low, 3), np.maximum, -np.inf)
+        self.speed_high = sparse_table(np.tile(speed_high, 3), np.minimum, np.inf)
         self.assessed_before = np.concatenate(([0], np.cumsum(np.tile(assessed, 3))))
 
     def _bins(self, low, high):

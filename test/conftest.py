@@ -13,6 +13,7 @@ import pytest
 
 from cable_gallop_ros import config, model_file, precompute
 from cable_gallop_ros.mechanics.catenary import solve_static
+from cable_gallop_ros.mechanics.galerkin import build_galerkin
 from cable_gallop_ros.mechanics.modes import solve_modes
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -41,6 +42,15 @@ def seed_static(seed_config):
 def seed_modes(seed_config, seed_static):
     """(in_plane, out_of_plane) linear modes of the seed stay, 4 of each family."""
     return solve_modes(seed_static, 4, 4, seed_config.settings.collocation_order)
+
+
+@pytest.fixture(scope="session")
+def galerkin(seed_config, seed_modes):
+    """The seed stay's Galerkin model on modes v1, v2, w1, w2 (built once per session)."""
+    c = seed_config
+    return build_galerkin(*seed_modes, ["v1", "v2", "w1", "w2"], c.damping_ratio,
+                          c.air_density, c.cable.diameter, c.cable.mass_per_length,
+                          c.cable.reference_frequency)
 
 
 @pytest.fixture(scope="session")

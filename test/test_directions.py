@@ -20,7 +20,6 @@ from cable_gallop_ros.mechanics.directions import (
     fold_theta,
     stability_problem_at,
 )
-from cable_gallop_ros.mechanics.galerkin import build_galerkin
 
 PHI = math.radians(45.0)  # the seed stay's chord inclination (tables are read with it)
 SMOOTH_CYLINDER = config.load_aero(
@@ -37,14 +36,6 @@ def _wide_unstable_set(scale=0.2):
         lift=scale * 2.0 * np.sin(beta) ** 2, valid_beta=(0.0, float(beta[-1])),
         provenance={},
     )
-
-
-@pytest.fixture(scope="module")
-def galerkin(seed_config, seed_modes):
-    c = seed_config
-    return build_galerkin(*seed_modes, ["v1", "v2", "w1", "w2"], c.damping_ratio,
-                          c.air_density, c.cable.diameter, c.cable.mass_per_length,
-                          c.cable.reference_frequency)
 
 
 class Stay:

@@ -17,7 +17,6 @@ from cable_gallop_ros.mechanics.directions import (
     build_direction_table,
     stability_problem_at,
 )
-from cable_gallop_ros.mechanics.galerkin import build_galerkin
 
 SMOOTH_CYLINDER = config.load_aero(
     Path(__file__).resolve().parent.parent / "config" / "aero" / "smooth_cylinder.yaml")
@@ -38,14 +37,6 @@ SMOOTH_CYLINDER_WINDOWS = {
 # The drag crisis of the set: where 2 cd_N + Re_N dcd_N/dRe_N < 0 (negative along-wind
 # damping of the section), from the tabulated curve.
 CRISIS_RANGE = (2.0e5, 5.0e5)
-
-
-@pytest.fixture(scope="module")
-def galerkin(seed_config, seed_modes):
-    c = seed_config
-    return build_galerkin(*seed_modes, ["v1", "v2", "w1", "w2"], c.damping_ratio,
-                          c.air_density, c.cable.diameter, c.cable.mass_per_length,
-                          c.cable.reference_frequency)
 
 
 def _at(seed_config, galerkin, theta_deg, sets=(SMOOTH_CYLINDER,), **kw):
