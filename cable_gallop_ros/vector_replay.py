@@ -9,7 +9,9 @@ same reason, the same rejects, the same peak utilisation and least margin.
 
 What it does not do: the node's topics, alerts and /diagnostics as an MCAP file, and
 the node's own recordings (whose recorded /diagnostics are the timer): those stay on
-the streaming path, which reproduces them byte for byte.
+the streaming path, which reproduces them byte for byte. ``output_rate`` does not enter
+here: it thins only what the node publishes (the MCAP output), while the summary, the
+CSV and the exceedance table hold every accepted pair under both engines.
 """
 
 from __future__ import annotations
