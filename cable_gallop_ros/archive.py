@@ -328,6 +328,8 @@ def merge(results: list[BagResult]) -> ArchiveSummary:
                                 "duration": None, "wind_messages": 0, "updates": 0,
                                 "losses": [], "error": r.error})
             merged.losses.append(f"{r.bag}: not replayed: {r.error}")
+            for name in names:  # steps stay aligned with bags
+                merged.steps.setdefault(name, []).append([])
             continue
         s = r.summary
         merged.bags.append({"bag": r.bag, "start_time": s["start_time"],

@@ -538,7 +538,10 @@ def archive_section_html(archive, stay: str) -> str:
                      f"src='{figure_data_uri(figure)}'>")
     parts.append("<h2>Bags</h2>" + _html_table(
         data["bags"], ["bag", "start_time", "end_time", "duration", "wind_messages",
-                       "updates"]))
+                       "updates", "error"]))
+    if data["losses"]:
+        parts.append("<h2>Losses</h2><ul>" + "".join(
+            f"<li>{html.escape(loss)}</li>" for loss in data["losses"]) + "</ul>")
     return "".join(parts)
 
 

@@ -260,7 +260,7 @@ def _flip_chunk(path: Path, index: int) -> int:
     return chunk.chunk_start_offset
 
 
-def test_bad_bags_in_an_archive_are_named_not_fatal(archive, tmp_path):
+def test_bad_bags_in_an_archive_are_named_not_fatal(archive, model_path, tmp_path):
     """A cut bag and one with a damaged chunk replay with their losses named; a file that
     is not MCAP and an empty one are listed as not replayed; the rest is merged, the same
     serially and on two processes."""
@@ -295,6 +295,11 @@ def test_bad_bags_in_an_archive_are_named_not_fatal(archive, tmp_path):
     result = run_cli("replay", bad, "--params", params)
     assert result.returncode == 0, result.stderr
     assert "c_text.mcap: not replayed" in result.stdout and "a_cut.mcap: file is" in result.stdout
+    report = run_cli("report", bad, "--model", model_path, "-o", tmp_path / "report")
+    assert report.returncode == 0, report.stderr
+    page = (tmp_path / "report" / "report.html").read_text(encoding="utf-8")
+    assert "<h2>Losses</h2>" in page and "b_damaged.mcap: chunk at byte" in page
+    assert page.count("not replayed: ") == 2
     (bad / "a_cut.mcap").unlink()
     (bad / "b_damaged.mcap").unlink()
     nothing = run_cli("replay", bad, "--params", params)  # nothing readable: one line, status 2
