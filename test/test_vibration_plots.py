@@ -113,8 +113,10 @@ def test_cli_report_of_an_accelerometer_bag_has_the_vibration_section(model_path
     page = _Page()
     page.feed((tmp_path / "report.html").read_text(encoding="utf-8"))
     assert "Cable health from vibration" in page.headings
-    assert page.images[-2:] == ["Measured against predicted damping",
-                                "Frequencies and tension over time"]
+    # the section's two figures, in order (the bag's archive statistics follow them)
+    k = page.images.index("Measured against predicted damping")
+    assert page.images[k:k + 2] == ["Measured against predicted damping",
+                                    "Frequencies and tension over time"]
     rows = dict(page.rows)
     expected = report_table(identify_bag(bag, config.load_cable(
         ROOT / "config" / "cables" / "seed_2c.yaml"), window=3600.0, step=600.0))
