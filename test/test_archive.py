@@ -390,3 +390,22 @@ def test_thirty_days_in_parallel_and_on_dask_give_identical_results(month, archi
         assert hours == pytest.approx(serial["covered_seconds"] / 3600.0, rel=1e-9), name
         assert stay["warn_or_worse_episodes"]["count"] > 0, name  # storms reach the stays
         assert stay["least_margin_bag"] in {b["bag"] for b in serial["bags"]}
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_progress_counts_every_bag_once_and_ends_at_the_total(archive, jobs):
+    """replay_archive's progress: bytes over all the bags, never backwards, ending at their
+    total with every wind message counted (what the bar's rate and ETA are made of)."""
+    folder, params = archive
+    files = archive_bags([folder])
+    calls = []
+    results = replay_archive(files, replay_setup(params), jobs=jobs,
+                             progress=lambda *a: calls.append(a))
+    total = sum(f.stat().st_size for bag in files
+                for f in ([bag] if bag.is_file() else bag.glob("*.mcap")))
+    assert {c[1] for c in calls} == {total}
+    done = [c[0] for c in calls]
+    assert done == sorted(done) and done[-1] == total
+    assert [c[2] for c in calls] == sorted(c[2] for c in calls)
+    assert calls[-1][2] == sum(r.wind_messages for r in results) > 0
+    assert len(calls) >= len(files)
