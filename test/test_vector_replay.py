@@ -91,7 +91,14 @@ def assert_rows_close(a: list[dict], b: list[dict]) -> None:
 # the bundled bags
 
 
-@pytest.mark.parametrize("name", ["storm", "veer", "faults"])
+BUNDLED = sorted(p.stem for p in BAGS.glob("*.mcap"))
+
+
+def test_every_bundled_bag_is_compared():
+    assert {"storm", "veer", "faults", "vibration_storm"} <= set(BUNDLED)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
 def test_bundled_bags_give_the_same_summary_and_rows(name, two_stays, tmp_path):
     settings = MonitorSettings()
     stream = replay_bag(BAGS / f"{name}.mcap", two_stays, settings, engine="stream",
