@@ -210,3 +210,29 @@ def check_outputs(outputs: dict[str, str | Path | None], inputs) -> None:
         if key(out) in seen:
             raise FileInputError(f"{name} and {seen[key(out)]} name the same file {out}")
         seen[key(out)] = name
+
+
+def check_output_files(outputs: dict[str, str | Path | None],
+                       folders_made: bool = False) -> None:
+    """Refuse, before any work is done, outputs that cannot be written as files: an
+    existing folder, a path under a file, or (unless the command makes missing folders,
+    ``folders_made``) a path whose folder does not exist.
+
+    Args:
+        outputs: option name -> path to be written (None: not written).
+        folders_made: the command creates missing parent folders itself.
+
+    Raises:
+        FileInputError: naming the option and what is wrong with its path.
+    """
+    for name, path in outputs.items():
+        if path is None:
+            continue
+        out = Path(path)
+        if out.is_dir():
+            raise FileInputError(f"{name} {out} is a folder; give a file to write")
+        parent = next((p for p in out.parents if p.exists()), None)
+        if parent is not None and not parent.is_dir():
+            raise FileInputError(f"{name} {out}: {parent} is a file, not a folder")
+        if not folders_made and not out.parent.is_dir():
+            raise FileInputError(f"{name} {out}: the folder {out.parent} does not exist")

@@ -174,7 +174,8 @@ def test_replay_command_on_an_archive(archive, tmp_path):
     assert refused.returncode == 2 and "one bag" in refused.stderr
     refused = run_cli("replay", folder, "--params", params, "--jobs", "0")
     assert refused.returncode == 2 and "--jobs" in refused.stderr
-    for target in (folder / "day0.mcap", folder / "rosbag" / "a_1.mcap", params):
+    for target in (folder / "day0.mcap", folder / "rosbag" / "a_1.mcap",
+                   folder / "rosbag" / "metadata.yaml", params):
         size = target.stat().st_size
         refused = run_cli("replay", folder, "--params", params, "--stats-csv", target)
         assert refused.returncode == 2 and "would destroy it" in refused.stderr, target
@@ -409,3 +410,18 @@ def test_progress_counts_every_bag_once_and_ends_at_the_total(archive, jobs):
     assert [c[2] for c in calls] == sorted(c[2] for c in calls)
     assert calls[-1][2] == sum(r.wind_messages for r in results) > 0
     assert len(calls) >= len(files)
+
+
+def test_outputs_that_cannot_be_files_are_refused_before_the_replay(archive, tmp_path):
+    folder, params = archive
+    cases = [("--stats-csv", tmp_path, "is a folder"),
+             ("--stats-csv", tmp_path / "missing" / "s.csv", "does not exist"),
+             ("--stats-csv", params / "s.csv", "is a file, not a folder")]
+    for option, target, text in cases:
+        result = run_cli("replay", folder, "--params", params, option, target)
+        assert result.returncode == 2, result.stderr
+        assert text in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    one = run_cli("replay", folder / "day0.mcap", "--params", params, "--csv",
+                  tmp_path / "missing" / "x.csv")
+    assert one.returncode == 2 and "does not exist" in one.stderr
+    assert not (tmp_path / "missing").exists()

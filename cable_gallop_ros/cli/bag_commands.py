@@ -20,7 +20,7 @@ from ..archive import (
     replay_archive,
 )
 from ..bag import bag_files, recover_bag
-from ..files import check_outputs
+from ..files import check_output_files, check_outputs
 from ..replay import ENGINES, dumps, replay_bag, replay_setup, summary_text
 from ..wind_source import BAG_PRESETS, write_recipe_bag
 from .common import CommandLineError, archive_progress_printer, progress_printer
@@ -57,8 +57,13 @@ def compare_setup_from_args(args: argparse.Namespace):
 
 
 def replay_inputs(args: argparse.Namespace) -> list[Path | str]:
-    """Every file the replay options read: the bags' files, --params, --model, --compare."""
-    files = [f for bag in archive_bags(args.bag) for f in bag_files(bag)]
+    """Every file the replay options read: the bags' files (a rosbag2 folder's
+    metadata.yaml too), --params, --model, --compare."""
+    files = []
+    for bag in archive_bags(args.bag):
+        files += bag_files(bag)
+        if Path(bag).is_dir() and (Path(bag) / "metadata.yaml").exists():
+            files.append(Path(bag) / "metadata.yaml")
     return [*files, *(p for p in (args.params, args.model, getattr(args, "compare", None))
                       if p)]
 
@@ -71,8 +76,9 @@ def run_archive(args: argparse.Namespace, setup, label: str = "replay"):
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    check_outputs({"--csv": args.csv, "--mcap": args.mcap, "--stats-csv": args.stats_csv},
-                  replay_inputs(args))
+    outputs = {"--csv": args.csv, "--mcap": args.mcap, "--stats-csv": args.stats_csv}
+    check_outputs(outputs, replay_inputs(args))
+    check_output_files(outputs)  # before the replay, not after an archive's hours
     setup = setup_from_args(args)
     other = compare_setup_from_args(args)
     bags = archive_bags(args.bag)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..files import check_outputs
+from ..files import check_output_files, check_outputs
 from ..model_file import load_model
 from ..replay import replay_columns
 from ..vibration.analysis import report_identification
@@ -55,6 +55,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.output)
     page = out / "report.html"
     check_outputs({"-o": page}, replay_inputs(args))
+    check_output_files({"-o": page}, folders_made=True)
     plots = figure_module()
     model = load_model(args.model)
     setup = setup_from_args(args)
