@@ -34,6 +34,7 @@ import argparse
 import json
 import math
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -176,23 +177,9 @@ def measure(*args, repeat: int = 1) -> dict:
     return min(runs, key=lambda r: r["seconds"])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hours", type=float, default=24.0)
-    parser.add_argument("--rate", type=float, default=20.0)
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--archive-days", type=int, default=30)
-    parser.add_argument("--archive-rate", type=float, default=5.0)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.child:
-        if args.child[0] == "archive":
-            archive_child(args.child[1], int(args.child[2]), args.child[3] == "dask")
-        else:
-            child(*args.child)
-        return
-    folder = Path(tempfile.mkdtemp(prefix="bench_replay_"))
+def run(args: argparse.Namespace, folder: Path) -> bool:
+    """Write the bags in ``folder``, measure and print; True when the vector engine ran
+    and gave the stream engine's summary."""
     long_bag, short_bag = folder / "long.mcap", folder / "short.mcap"
     started = time.perf_counter()
     total = write_bag(long_bag, args.hours, args.rate)
@@ -230,7 +217,31 @@ def main() -> None:
                   f"{r['messages'] / r['seconds']:10.0f} msg/s")
         print("archive results identical: "
               f"{serial['merged'] == pooled['merged'] == dask['merged']}")
-    if not (math.isfinite(rate["vector"]) and same):
+    return math.isfinite(rate["vector"]) and same
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--hours", type=float, default=24.0)
+    parser.add_argument("--rate", type=float, default=20.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--archive-days", type=int, default=30)
+    parser.add_argument("--archive-rate", type=float, default=5.0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        if args.child[0] == "archive":
+            archive_child(args.child[1], int(args.child[2]), args.child[3] == "dask")
+        else:
+            child(*args.child)
+        return
+    folder = Path(tempfile.mkdtemp(prefix="bench_replay_"))
+    try:  # the bags take about 900 MB: removed whatever happens
+        ok = run(args, folder)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    if not ok:
         sys.exit(1)
 
 
