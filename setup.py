@@ -43,6 +43,8 @@ for target, pattern in (
         data_files.append((target, matched))
 
 PLOT = ["matplotlib"]
+# Replaying an archive on a Dask cluster (cable-gallop replay --scheduler).
+CLUSTER = ["dask[distributed]"]
 
 setup(
     name=PACKAGE_NAME,
@@ -64,6 +66,7 @@ setup(
         # brings rcl_interfaces, rosgraph_msgs and ament_index_python too.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "plot": PLOT,
+        "cluster": CLUSTER,
         # colcon and build are here so that .ci/run can check the colcon install layout
         # and build the wheel and sdist it installs and runs from anywhere.
         "test": [
@@ -73,6 +76,7 @@ setup(
             "rosbags",
             "mcap-ros2-support",
             *PLOT,
+            *CLUSTER,
             "colcon-core",
             "colcon-ros",
             "colcon-python-setup-py",

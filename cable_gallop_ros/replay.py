@@ -6,6 +6,11 @@ recording with its parameters reproduces every published value and level
 exactly. Outputs go to CSV and/or MCAP (the node's topics and alerts); the
 summary says how long each stay spent in each level, when it first reached
 ERROR, its peak utilisation, and what was lost reading the bag.
+
+Two engines give that summary: the streaming monitor, message by message through
+the node's session (the reference; the only one that writes the node's topics as
+MCAP), and the vector engine (:mod:`vector_replay`), whole chunks as arrays with
+the same results; :func:`replay_bag` takes the vector engine when it can.
 """
 
 from __future__ import annotations
@@ -17,8 +22,12 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from . import parameters
+from .archive_stats import ExceedanceAccumulator
 from .bag import BagError, ReadReport, bag_size, decode_scalar, read_bag, summary_topics
+from .errors import UserError
 from .model_file import load_model
 from .monitor import (
     NS_PER_S,
@@ -35,10 +44,13 @@ from .recording import DIAGNOSTICS_TOPIC, PARAMETERS_METADATA, OutputRecorder
 from .session import MonitorSession
 from .status import change_record
 from .stays import load_stays
+from .vector_monitor import BlockOutput
+from .vector_replay import run_vector
 
 WIND_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
-#: Diagnostics ticks replayed into a silence of the wind (then, once STALE, the replay
-#: jumps to the silence's end and counts the ticks it skipped).
+#: Diagnostics ticks replayed into a silence of the wind; then, once STALE, the replay
+#: jumps to the silence's end. The skipped ticks would all be the same STALE /diagnostics
+#: (in ``--mcap``); levels and summaries do not depend on them.
 SILENCE_TICKS = 3600
 CSV_FIELDS = (
     "time_s", "stay", "level", "reference_speed", "direction_deg", "direction_sigma_deg",
@@ -55,6 +67,7 @@ class StaySummary:
     first_error_time: float | None = None
     peak_utilization: float = math.nan
     least_margin: float = math.nan
+    least_margin_time: float | None = None
     level_changes: int = 0
     final_level: str = "STALE"
 
@@ -76,7 +89,6 @@ class ReplaySummary:
     losses: list[str] = field(default_factory=list)
     ignored_topics: dict[str, str] = field(default_factory=dict)
     undecodable: int = 0
-    silent_ticks_skipped: int = 0
 
     def to_json(self) -> dict:
         """JSON-ready form (documented in the README)."""
@@ -100,6 +112,7 @@ class ReplaySummary:
                     else s.first_error_time - self.start_time,
                     "peak_utilization": number(s.peak_utilization),
                     "least_margin": number(s.least_margin),
+                    "least_margin_time": s.least_margin_time,
                     "level_changes": s.level_changes,
                     "final_level": s.final_level,
                 }
@@ -108,7 +121,6 @@ class ReplaySummary:
             "changes": self.changes,
             "rejected": self.rejected,
             "undecodable": self.undecodable,
-            "silent_ticks_skipped": self.silent_ticks_skipped,
             "losses": self.losses,
             "ignored_topics": self.ignored_topics,
         }
@@ -237,12 +249,63 @@ def replay_setup(params_path: str | Path | None = None, sets: list[str] = (),
                        params)
 
 
+def _account_changes(summary: ReplaySummary, level_since: dict[str, tuple[Level, int]],
+                     changes: list[LevelChange]) -> None:
+    """Add level changes to the summary: the list, time in each level, first ERROR."""
+    for c in changes:
+        summary.changes.append(change_record(c))
+        s = summary.stays.get(c.name)
+        if s is None:
+            continue  # the anemometer
+        s.level_changes += 1
+        level, since = level_since[c.name]
+        s.seconds_in_level[level.name] = (s.seconds_in_level.get(level.name, 0.0)
+                                          + (c.time_ns - since) / 1e9)
+        level_since[c.name] = (c.level, c.time_ns)
+        if c.level == Level.ERROR and s.first_error_time is None:
+            s.first_error_time = c.time_ns / 1e9
+
+
+def _close_summary(summary: ReplaySummary, level_since: dict[str, tuple[Level, int]],
+                   first_t: int | None, last_t: int | None, levels: dict[str, Level],
+                   rejected: dict[str, int], report: ReadReport, messages: int,
+                   undecodable: int) -> None:
+    """The end of a replay: the last level runs to ``last_t``; counts and losses."""
+    summary.wind_messages, summary.undecodable = messages, undecodable
+    summary.start_time = None if first_t is None else first_t / 1e9
+    summary.end_time = None if last_t is None else last_t / 1e9
+    for name, s in summary.stays.items():
+        if name in level_since:
+            level, since = level_since[name]
+            s.seconds_in_level[level.name] = (
+                s.seconds_in_level.get(level.name, 0.0) + (last_t - since) / 1e9)
+        s.final_level = levels[name].name
+    summary.rejected = {k: v for k, v in rejected.items() if v}
+    summary.losses = report.losses()
+    if summary.undecodable:
+        summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
+    if summary.wind_messages == 0:
+        raise BagError(f"{summary.bag}: no readable messages on {summary.speed_topic} and "
+                       f"{summary.direction_topic}"
+                       + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
+
+
+def _csv_row(t_ns: int, stay: str, level: str, numbers: list[float],
+             assessed: bool, coefficient_set: str) -> list[str]:
+    """One CSV row (CSV_FIELDS): time [s], stay, level, the numbers from reference_speed
+    to damping_ratio (angles already in degrees), assessed, the deciding set's name."""
+    return [f"{t_ns / 1e9:.9f}", stay, level, *map(repr, numbers),
+            "true" if assessed else "false", coefficient_set]
+
+
 class _ReplayOutputs:
     """The session's outputs offline: summary accounting, CSV rows, an MCAP recording."""
 
     def __init__(self, summary: ReplaySummary, csv_path: str | None, mcap_path: str | None,
-                 namespace: str) -> None:
+                 namespace: str, exceedance: ExceedanceAccumulator | None = None) -> None:
         self.summary = summary
+        self.exceedance = exceedance
+        self._pairs: list[tuple] = []  # buffered for the exceedance table
         self._csv_file = (
             open(csv_path, "w", newline="", encoding="utf-8") if csv_path else None  # noqa: SIM115
         )
@@ -263,43 +326,45 @@ class _ReplayOutputs:
                 s.peak_utilization = r.peak_utilization
             if r.least_margin < s.least_margin or math.isnan(s.least_margin):
                 s.least_margin = r.least_margin
+                if not math.isnan(r.least_margin):
+                    s.least_margin_time = update.wind.time_ns / 1e9
+        if self.exceedance is not None:
+            wind = update.wind
+            self._pairs.append((wind.time_ns, wind.reference_speed, wind.direction_from,
+                                *(int(r.level) for r in update.stays)))
+            if len(self._pairs) >= 4096:
+                self.flush_pairs()
         if self._csv:
             wind = update.wind
-            t_s = f"{wind.time_ns / 1e9:.9f}"
+            deg = math.degrees
             for r in update.stays:
-                self._csv.writerow([
-                    t_s, r.name, r.level.name, repr(wind.reference_speed),
-                    repr(math.degrees(wind.direction_from)),
-                    repr(math.degrees(wind.direction_sigma)), repr(math.degrees(r.theta)),
-                    repr(math.degrees(r.alpha)), repr(math.degrees(r.beta)),
-                    repr(r.critical_speed), repr(r.margin), repr(r.utilization),
-                    repr(r.least_margin), repr(r.peak_utilization), repr(r.damping_ratio),
-                    str(r.assessed).lower(), r.coefficient_set,
-                ])
+                self._csv.writerow(_csv_row(wind.time_ns, r.name, r.level.name, [
+                    wind.reference_speed, deg(wind.direction_from), deg(wind.direction_sigma),
+                    deg(r.theta), deg(r.alpha), deg(r.beta), r.critical_speed, r.margin,
+                    r.utilization, r.least_margin, r.peak_utilization, r.damping_ratio],
+                    r.assessed, r.coefficient_set))
 
     def publish_update(self, update: Update) -> None:
+        """The stay values due at the output rate: the MCAP recording's topics."""
         if self.recorder:
             self.recorder.record_update(update)
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
-        for c in changes:
-            self.summary.changes.append(change_record(c))
-            s = self.summary.stays.get(c.name)
-            if s is None:
-                continue  # the anemometer
-            s.level_changes += 1
-            level, since = self.level_since[c.name]
-            s.seconds_in_level[level.name] = (s.seconds_in_level.get(level.name, 0.0)
-                                              + (c.time_ns - since) / 1e9)
-            self.level_since[c.name] = (c.level, c.time_ns)
-            if c.level == Level.ERROR and s.first_error_time is None:
-                s.first_error_time = c.time_ns / 1e9
+        _account_changes(self.summary, self.level_since, changes)
         if self.recorder:
             self.recorder.record_alert(text, t_ns)
 
     def publish_diagnostics(self, array, t_ns: int) -> None:
         if self.recorder:
             self.recorder.record_diagnostics(array, t_ns)
+
+    def flush_pairs(self) -> None:
+        """Hand the buffered pairs to the exceedance table."""
+        if self._pairs:
+            columns = list(zip(*self._pairs))
+            self.exceedance.add(np.array(columns[0], np.int64), np.array(columns[1]),
+                                np.array(columns[2]), [np.array(c) for c in columns[3:]])
+            self._pairs = []
 
     def close(self) -> None:
         if self._csv_file:
@@ -318,6 +383,8 @@ def replay_bag(
     mcap_path: str | None = None,
     progress=None,
     naming: DiagnosticsNaming | None = None,
+    engine: str = "auto",
+    exceedance: ExceedanceAccumulator | None = None,
 ) -> ReplaySummary:
     """Run the monitor over a bag's wind, as the node would, and summarise.
 
@@ -336,9 +403,16 @@ def replay_bag(
             /diagnostics).
         progress: optional callable(bytes_read, bytes_total).
         naming: status names and timer period (default: the node's defaults).
+        engine: "stream" (the monitor sample by sample, as the node runs it),
+            "vector" (:mod:`vector_replay`: the same results from whole chunks as
+            arrays, many times faster; no MCAP output, not for the node's own
+            recordings) or "auto" (vector when it can, else stream).
+        exceedance: optional accumulator of time per level by wind sector and speed,
+            fed every pair and closed at the end of the bag.
 
     Raises:
         BagError: unreadable bag, no wind topics, wrong types.
+        ReplayError: ``engine`` "vector" where it cannot run.
     """
     naming = naming or DiagnosticsNaming()
     bag = Path(bag)
@@ -351,10 +425,13 @@ def replay_bag(
     summary.ignored_topics = {t: k for t, k in topics.items()
                               if t not in (speed_topic, direction_topic)}
     summary.stays = {s.name: StaySummary() for s in stays}
+    if choose_engine(engine, topics, mcap_path) == "vector":
+        return _replay_vector(bag, summary, stays, settings, topics, csv_path, progress,
+                              naming, exceedance)
     monitor = WindMonitor(stays, settings)
     speed_type, direction_type = topics[speed_topic], topics[direction_topic]
     namespace = speed_topic.rsplit("/wind/speed", 1)[0] or ""
-    outputs = _ReplayOutputs(summary, csv_path, mcap_path, namespace)
+    outputs = _ReplayOutputs(summary, csv_path, mcap_path, namespace, exceedance)
     node_label = naming.node_label(namespace)
     session = MonitorSession(monitor, outputs, node_label, naming.hardware_id,
                              naming.output_rate)
@@ -391,9 +468,7 @@ def replay_bag(
                         and next_tick <= t and monitor.input_level == Level.STALE):
                     # A silence of years would be billions of identical STALE ticks:
                     # after the first SILENCE_TICKS of a silence, jump to its end.
-                    skipped = (t - next_tick) // period_ns
-                    next_tick += skipped * period_ns
-                    summary.silent_ticks_skipped += skipped
+                    next_tick += (t - next_tick) // period_ns * period_ns
             last_t = t
             messages += 1
             try:
@@ -424,22 +499,106 @@ def replay_bag(
         outputs.close()
     if progress is not None:
         progress(total, total)
-    summary.wind_messages, summary.undecodable = messages, undecodable
-    summary.start_time = None if first_t is None else first_t / 1e9
-    summary.end_time = None if last_t is None else last_t / 1e9
-    for name, s in summary.stays.items():
-        if name in outputs.level_since:
-            level, since = outputs.level_since[name]
-            s.seconds_in_level[level.name] = (
-                s.seconds_in_level.get(level.name, 0.0) + (last_t - since) / 1e9)
-        s.final_level = monitor.levels[name].name
-    summary.rejected = {k: v for k, v in monitor.stats.rejected.items() if v}
-    summary.losses = report.losses()
-    if summary.undecodable:
-        summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
-    if summary.wind_messages == 0:
-        raise BagError(f"{bag}: no readable messages on {speed_topic} and {direction_topic}"
-                       + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
+    if exceedance is not None:
+        outputs.flush_pairs()
+        exceedance.close(last_t if last_t is not None else 0)
+    _close_summary(summary, outputs.level_since, first_t, last_t, monitor.levels,
+                   monitor.stats.rejected, report, messages, undecodable)
+    return summary
+
+
+ENGINES = ("auto", "stream", "vector")
+
+
+class ReplayError(UserError, ValueError):
+    """A replay cannot run as asked (e.g. the vector engine with an MCAP output)."""
+
+
+def choose_engine(engine: str, topics: dict[str, str], mcap_path: str | None) -> str:
+    """"stream" or "vector" for a replay of a bag with ``topics`` (topic -> type).
+
+    The vector engine gives the summary and the CSV; the node's topics, alerts and
+    /diagnostics as MCAP, and replays timed by a node recording's own /diagnostics,
+    stay on the streaming path, which reproduces them byte for byte.
+
+    Raises:
+        ReplayError: ``engine`` is "vector" where it cannot run, or unknown.
+    """
+    if engine not in ENGINES:
+        raise ReplayError(f"unknown replay engine {engine!r}; use {', '.join(ENGINES)}")
+    why = []
+    if mcap_path:
+        why.append("it does not write the node's topics as MCAP (--mcap)")
+    if topics.get(DIAGNOSTICS_TOPIC) == "diagnostic_msgs/msg/DiagnosticArray":
+        why.append("the bag has the node's /diagnostics, the timer of its replay")
+    if engine == "auto":
+        return "stream" if why else "vector"
+    if engine == "vector" and why:
+        raise ReplayError(f"the vector engine cannot replay this: {'; '.join(why)}; use "
+                          "--engine stream or auto")
+    return engine
+
+
+def _csv_rows(out: BlockOutput, stays: list[StaySpec]) -> list[list[str]]:
+    """The CSV rows of one block of the vector engine, in the streaming engine's order."""
+    wind = out.wind
+    deg = 180.0 / math.pi  # math.degrees' factor
+    columns = []
+    for stay, arrays in zip(stays, out.stays):
+        m = arrays.margin
+        numbers = [wind.reference_speed, wind.direction_from * deg,
+                   wind.direction_sigma * deg, arrays.theta * deg, m["alpha"] * deg,
+                   m["beta"] * deg, m["critical_speed"], m["margin"], m["utilization"],
+                   arrays.least_margin, arrays.peak_utilization, m["damping_ratio"]]
+        columns.append(([Level(x).name for x in arrays.level.tolist()],
+                        list(zip(*(x.tolist() for x in numbers))), m["assessed"].tolist(),
+                        list(map(stay.evaluator.set_name, m["set_index"].tolist()))))
+    return [_csv_row(t, stay.name, levels[k], list(numbers[k]), assessed[k], sets[k])
+            for k, t in enumerate(wind.time.tolist())
+            for stay, (levels, numbers, assessed, sets) in zip(stays, columns)]
+
+
+def _replay_vector(bag: Path, summary: ReplaySummary, stays: list[StaySpec],
+                   settings: MonitorSettings, topics: dict[str, str], csv_path: str | None,
+                   progress, naming: DiagnosticsNaming,
+                   exceedance: ExceedanceAccumulator | None) -> ReplaySummary:
+    """replay_bag with the vector engine (:func:`vector_replay.run_vector`)."""
+    handle = open(csv_path, "w", newline="", encoding="utf-8") if csv_path else None  # noqa: SIM115
+    writer = csv.writer(handle) if handle else None
+
+    def on_block(out: BlockOutput) -> None:
+        if writer:
+            writer.writerows(_csv_rows(out, stays))
+        if exceedance is not None:
+            exceedance.add(out.wind.time, out.wind.reference_speed, out.wind.direction_from,
+                           [arrays.level for arrays in out.stays])
+
+    try:
+        if writer:
+            writer.writerow(CSV_FIELDS)
+        run = run_vector(
+            bag, stays, settings, (summary.speed_topic, topics[summary.speed_topic]),
+            (summary.direction_topic, topics[summary.direction_topic]),
+            int(round(naming.period * NS_PER_S)), on_block=on_block, progress=progress,
+            with_mean=writer is not None, exact=writer is not None,
+            bins=None if exceedance is None else exceedance.bins)
+    finally:
+        if handle:
+            handle.close()
+    if exceedance is not None:
+        exceedance.close(run.end_time if run.end_time is not None else 0)
+    summary.updates = run.updates
+    for name, extremes in run.extremes.items():
+        stay = summary.stays[name]
+        stay.peak_utilization = extremes.peak_utilization
+        stay.least_margin = extremes.least_margin
+        if extremes.least_margin_time is not None:
+            stay.least_margin_time = extremes.least_margin_time / 1e9
+    level_since = ({} if run.first_time is None
+                   else {x.name: (Level.STALE, run.first_time) for x in stays})
+    _account_changes(summary, level_since, run.changes)
+    _close_summary(summary, level_since, run.first_time, run.end_time, run.levels,
+                   run.rejected, run.report, run.messages, run.undecodable)
     return summary
 
 

@@ -418,9 +418,11 @@ def test_a_silence_of_years_replays_at_once_with_its_stale_time(stays, settings,
             events += [(start + k * 100_000_000, "direction", 45.5),
                        (start + k * 100_000_000, "speed", 10.0)]
     with time_limit(60.0, "replay of a silence of years"):  # was a hang
-        summary = replay_bag(write_wind_bag(tmp_path / "years.mcap", events), stays, settings)
-    # 1 s diagnostics period: every second of the gap but its first hour is skipped.
-    assert abs(summary.silent_ticks_skipped - (gap_ns // NS_PER_S - 3600)) <= 3
+        summary = replay_bag(write_wind_bag(tmp_path / "years.mcap", events), stays, settings,
+                             mcap_path=str(tmp_path / "out.mcap"))
+    # 1 s diagnostics period: the silence is ticked for its first hour only.
+    arrays = [m for m in read_bag(tmp_path / "out.mcap") if m.topic == "/diagnostics"]
+    assert 3600 <= len(arrays) <= 3600 + 20
     s = summary.stays[STAY]
     assert [c["to"] for c in summary.changes if c["name"] == STAY][-3:] == ["STALE", "OK", "STALE"]
     assert s.seconds_in_level["STALE"] == pytest.approx(

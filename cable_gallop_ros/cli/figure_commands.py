@@ -5,10 +5,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..files import check_output_files, check_outputs
 from ..model_file import load_model
 from ..replay import replay_columns
 from ..vibration.analysis import report_identification
-from .bag_commands import add_replay_options, setup_from_args
+from .bag_commands import (
+    add_archive_options,
+    add_replay_options,
+    compare_setup_from_args,
+    replay_inputs,
+    run_archive,
+    setup_from_args,
+)
 from .common import CommandLineError, add_direction_options, progress_printer, theta_of
 
 
@@ -44,18 +52,27 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    page = out / "report.html"
+    check_outputs({"-o": page}, replay_inputs(args))
+    check_output_files({"-o": page}, folders_made=True)
     plots = figure_module()
     model = load_model(args.model)
     setup = setup_from_args(args)
-    summary, rows = replay_columns(args.bag, setup, args.speed_topic, args.direction_topic,
-                                   progress_printer("replay"))
     stay = setup.stays[0].name
-    vibration = report_identification(args.bag, model, summary.ignored_topics, stay)
-    out = Path(args.output)
+    archive = run_archive(args, setup, "archive")
+    other = compare_setup_from_args(args)
+    if len(archive.bags) == 1 and other is None:
+        bag = archive.bags[0]["bag"]
+        summary, rows = replay_columns(bag, setup, args.speed_topic, args.direction_topic,
+                                       progress_printer("replay"))
+        vibration = report_identification(bag, model, summary.ignored_topics, stay)
+        text = plots.replay_report_html(model, summary, rows, stay, archive, vibration)
+    else:
+        archive_b = None if other is None else run_archive(args, other, "archive B")
+        text = plots.archive_report_html(model, archive, stay, archive_b)
     out.mkdir(parents=True, exist_ok=True)
-    page = out / "report.html"
-    page.write_text(plots.replay_report_html(model, summary, rows, stay, vibration),
-                    encoding="utf-8")
+    page.write_text(text, encoding="utf-8")
     print(page)
     return 0
 
@@ -71,9 +88,15 @@ def add_parsers(sub) -> None:
     p.add_argument("--params", help="rose --wind: node parameters YAML")
     p.set_defaults(func=cmd_plot, stay=None, set=None, speed_topic=None, direction_topic=None)
 
-    p = sub.add_parser("report", help="self-contained HTML report of a bag's replay (and of "
-                       "its accelerometer's vibration, if it has one)")
-    p.add_argument("bag", help="MCAP file or rosbag2 folder")
+    p = sub.add_parser("report", help="self-contained HTML report of a replay: one bag's "
+                       "timeline (and its accelerometer's vibration, if it has one), or an "
+                       "archive's statistics")
+    p.add_argument("bag", nargs="+", help="MCAP files or rosbag2 folders, folders of them")
     add_replay_options(p, model_required=True)
+    add_archive_options(p)
+    p.add_argument("--compare", metavar="PARAMS_B",
+                   help="also report the archive with these node parameters, side by side")
+    p.add_argument("--compare-set", action="append", metavar="NAME=VALUE",
+                   help="configuration B: override one parameter")
     p.add_argument("-o", "--output", required=True, help="folder for report.html")
     p.set_defaults(func=cmd_report)
