@@ -28,7 +28,7 @@ import re
 import struct
 import time
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -38,7 +38,7 @@ import yaml
 
 from . import __version__
 from .errors import UserError
-from .files import FileInputError, load_yaml, read_text
+from .files import FileInputError, load_yaml, read_text, shown
 
 _SEPARATOR = "=" * 80 + "\n"
 _TIME = "int32 sec\nuint32 nanosec\n"
@@ -532,6 +532,7 @@ ROSBAG2_METADATA = "metadata.yaml"
 _OP_HEADER, _OP_FOOTER, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x01, 0x02, 0x06, 0x0C, 0x0F
 _KNOWN_OPCODES = frozenset(range(0x01, 0x10))  # the records of the MCAP format, version 0
 MAX_RECORD_BYTES = 1 << 30  # a record (a chunk) above this is damage, not data
+NAME_MAX = 255  # bytes of one file name on the file systems a bag lives on
 _CHUNK_HEAD = struct.Struct("<QQQI")
 
 
@@ -646,7 +647,7 @@ def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
         durability = {int(p["durability"]) for p in profiles}
     except FileInputError as exc:
         raise BagError(str(exc)) from None
-    except (LookupError, TypeError, ValueError):
+    except (LookupError, TypeError, ValueError, OverflowError):  # Overflow: a policy of .inf
         raise BagError("offered_qos_profiles is not a list of profiles with reliability "
                        "and durability") from None
     if not profiles:
@@ -701,6 +702,8 @@ class ReadReport:
         schemas: type name -> (schema encoding, schema data) as recorded.
         channel_metadata: topic -> the channel's metadata as recorded.
         files: the MCAP files read, in order.
+        mismatches: where a file's data disagree with its summary's counts (damage that
+            left the framing intact, e.g. a record's opcode).
         unreadable_qos: topic -> why its recorded offered QoS cannot be read (played
             with the default QoS).
     """
@@ -720,6 +723,7 @@ class ReadReport:
     schemas: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
+    mismatches: list[str] = field(default_factory=list)
     unreadable_qos: dict[str, str] = field(default_factory=dict)
 
     def losses(self) -> list[str]:
@@ -736,6 +740,7 @@ class ReadReport:
         if self.non_monotonic:
             out.append(f"{self.non_monotonic} messages have a log time earlier than the "
                        "message before them")
+        out.extend(self.mismatches)
         for topic, reason in self.unreadable_qos.items():
             out.append(f"recorded QoS of {topic} unreadable ({reason}); the default QoS "
                        "applies when it is played")
@@ -758,15 +763,35 @@ def _natural_key(path: Path) -> list:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
 
 
+def _split_files(folder: Path) -> list[Path] | None:
+    """The .mcap files of a folder without metadata.yaml by split index, if they are one
+    recording's split files as rosbag2 names them (``<folder>_<index>.mcap``); else None."""
+    found = sorted((p for p in folder.glob("*.mcap") if p.is_file()), key=_natural_key)
+    split = re.compile(re.escape(folder.name) + r"_\d+\.mcap")
+    if found and all(split.fullmatch(p.name) for p in found):
+        return found
+    return None
+
+
+def is_rosbag2_folder(path: str | Path) -> bool:
+    """Whether ``path`` is a rosbag2 bag folder: it has a metadata.yaml, or (a recorder
+    that died before writing it) holds only split files named as rosbag2 names them,
+    ``<folder>_<index>.mcap``. Any other folder is not one bag (an archive of bags)."""
+    path = Path(path)
+    return path.is_dir() and ((path / ROSBAG2_METADATA).is_file()
+                              or _split_files(path) is not None)
+
+
 def _rosbag2_files(folder: Path) -> list[Path]:
     """The MCAP files of a rosbag2 folder in the order its metadata.yaml lists them (or,
-    for a recording that died before writing it, its .mcap files by split index)."""
+    for a recording that died before writing it, its split files by index)."""
     meta_path = folder / ROSBAG2_METADATA
     if not meta_path.is_file():
-        found = sorted(folder.glob("*.mcap"), key=_natural_key)
-        if not found:
-            raise BagError(f"{folder} is a folder without {ROSBAG2_METADATA} or .mcap files: "
-                           "not a bag")
+        found = _split_files(folder)
+        if found is None:
+            raise BagError(f"{folder} is a folder without {ROSBAG2_METADATA} or a recording's "
+                           f"split files ({folder.name}_<index>.mcap): not a bag (replay and "
+                           "report take it as a folder of bags)")
         return found
     try:
         info = load_yaml(read_text(meta_path, "rosbag2 metadata"), meta_path)
@@ -780,20 +805,33 @@ def _rosbag2_files(folder: Path) -> list[Path]:
         raise BagError(f"{meta_path} is not a rosbag2 metadata file "
                        f"({type(exc).__name__})") from None
     if storage != "mcap":
-        raise BagError(f"{folder}: rosbag2 storage {storage!r} is not supported (only mcap)")
+        raise BagError(f"{folder}: rosbag2 storage {shown(storage)} is not supported (only "
+                       "mcap)")
+    if not isinstance(compressed, str):
+        raise BagError(f"{meta_path}: compression_mode {shown(compressed)} is not a string")
     if compressed.upper() == "FILE":
-        raise BagError(f"{folder}: files compressed as a whole ({info.get('compression_format')}"
-                       ") are not supported; record with MCAP chunk compression")
+        raise BagError(f"{folder}: files compressed as a whole "
+                       f"({shown(info.get('compression_format'))}) are not supported; record "
+                       "with MCAP chunk compression")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise BagError(f"{meta_path}: relative_file_paths lists no files")
+    if any("\x00" in n for n in names):  # no file name holds one
+        raise BagError(f"{meta_path}: a name in relative_file_paths holds a NUL character")
     files = []
     root = folder.resolve()
     for name in names:
         # rosbag2 writes names relative to the folder; older versions prefixed the
         # folder's own name. A bag never points outside its folder.
+        try:
+            encoded = os.fsencode(Path(name).name)
+        except UnicodeEncodeError:
+            encoded = None
+        if encoded is None or len(encoded) > NAME_MAX:
+            raise BagError(f"{meta_path}: {shown(name)} in relative_file_paths is not a file "
+                           f"name (at most {NAME_MAX} bytes of this file system's encoding)")
         path = (folder / Path(name).name).resolve()
         if path.parent != root:
-            raise BagError(f"{meta_path}: file {name!r} is outside the bag folder")
+            raise BagError(f"{meta_path}: file {shown(name)} is outside the bag folder")
         files.append(path)
     return files
 
@@ -833,9 +871,10 @@ def _open_bag(path: Path):
     return stream
 
 
-def _summary_definitions(stream):
+def _summary_definitions(stream, counts: list | None = None):
     """Schemas (name, encoding, data) and channels (topic, type, metadata) by id from the
-    summary section; ({}, {}) without one."""
+    summary section; ({}, {}) without one. Appends the summary's (chunk count, message
+    count) to ``counts`` when it has statistics."""
     from mcap.reader import make_reader
 
     try:
@@ -849,6 +888,8 @@ def _summary_definitions(stream):
     schemas = {k: (v.name, v.encoding, v.data) for k, v in summary.schemas.items()}
     channels = {k: (c.topic, schemas.get(c.schema_id, ("",))[0], dict(c.metadata))
                 for k, c in summary.channels.items()}
+    if counts is not None and summary.statistics is not None:
+        counts.append((summary.statistics.chunk_count, summary.statistics.message_count))
     return schemas, channels
 
 
@@ -880,19 +921,9 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
         BagError: missing, empty or non-MCAP file, a folder that is not a bag.
     """
     report = report if report is not None else ReadReport()
-    files = bag_files(path)
-    for file in files:
-        _open_bag(file).close()  # refuse a bad file before yielding anything
     last_time = -1
-    complete = []
-    base = 0
-    for file in files:
-        report.files.append(str(file))
-        label = f"{file.name}: " if len(files) > 1 else ""
-        last_time = yield from _read_file(file, report, topics, last_time, label, complete,
-                                          base)
-        base += file.stat().st_size
-    report.summary = len(complete) == len(files)
+    for scan in scan_bag(path, report):
+        last_time = yield from _read_file(scan, topics, last_time)
 
 
 def bag_size(path: str | Path) -> int:
@@ -900,95 +931,177 @@ def bag_size(path: str | Path) -> int:
     return sum(file.stat().st_size for file in bag_files(path))
 
 
-def _read_file(path: Path, report: ReadReport, topics: set[str] | None, last_time: int,
-               label: str, complete: list, base: int):
-    """The messages of one MCAP file (see :func:`read_bag`); returns the last log time.
-    Appends ``path`` to ``complete`` when the file has its summary; ``base`` is the size
-    of the bag's files before this one (``bytes_read`` counts across files)."""
-    stream = _open_bag(path)
-    # Schemas and channels are written once, in the first chunk that uses them; the
-    # summary repeats them, so a damaged first chunk does not orphan later messages.
-    schemas, channel_info = _summary_definitions(stream)
-    channels = {k: (topic, type_name) for k, (topic, type_name, _) in channel_info.items()}
-    for name, encoding, data in schemas.values():
-        report.schemas.setdefault(name, (encoding, data))
-    for topic, type_name, metadata in channel_info.values():
-        report._channel_seen(topic, type_name, metadata)
-    schema_names = {k: v[0] for k, v in schemas.items()}
+def _record_items(buf: bytes) -> list:
+    """:func:`_chunk_records` of a buffer, parsed whole before any of it is used."""
+    return list(_chunk_records(buf))
 
-    def define_schema(schema_id, name, encoding, data) -> None:
-        schema_names[schema_id] = name
-        report.schemas.setdefault(name, (encoding, bytes(data)))
 
-    def define_channel(channel_id, schema_id, topic, metadata) -> None:
-        channels[channel_id] = (topic, schema_names.get(schema_id, ""))
-        report._channel_seen(topic, channels[channel_id][1], metadata)
+class FileScan:
+    """One MCAP file of a bag, framed and checked for a reader: the one place that walks a
+    file's records, so every reader (:func:`read_bag`, :mod:`bag_arrays`) reports the same
+    losses for the same damage.
 
-    has_summary = footer = False
-    try:
-        size = os.fstat(stream.fileno()).st_size
-        records = _file_records(stream, size)
-        while True:
-            try:
-                offset, opcode, body = next(records)
-            except StopIteration:
-                break
-            except (_RecordDamageError, OSError) as exc:
+    On creation it reads the summary's schemas and channels (a damaged first chunk then
+    orphans nothing) into :attr:`schema_names`, :attr:`channels` and the report.
+    :meth:`records` hands out each readable record's items.
+
+    Attributes:
+        path: the file; label: its name for loss messages when the bag has several files.
+        base: bytes of the bag's files before this one (``bytes_read`` counts across them).
+        schema_names: schema id -> type name; channels: channel id -> (topic, type name).
+        complete: the file has its summary section (set once :meth:`records` is done).
+        found_messages: message records the reader met (every one, wanted or not, also
+            orphaned); the reader counts them, :meth:`records` checks them against the
+            summary's statistics at the end.
+    """
+
+    def __init__(self, path: Path, report: ReadReport, label: str = "", base: int = 0) -> None:
+        self.path, self.report, self.label, self.base = path, report, label, base
+        self.stream = _open_bag(path)
+        counts: list[tuple[int, int]] = []
+        schemas, channel_info = _summary_definitions(self.stream, counts)
+        self.summary_counts = counts[0] if counts else None  # (chunks, messages)
+        self.found_messages = 0
+        self.channels = {k: (topic, type_name)
+                         for k, (topic, type_name, _) in channel_info.items()}
+        for name, encoding, data in schemas.values():
+            report.schemas.setdefault(name, (encoding, data))
+        for topic, type_name, metadata in channel_info.values():
+            report._channel_seen(topic, type_name, metadata)
+        self.schema_names = {k: v[0] for k, v in schemas.items()}
+        self.complete = False
+
+    def define_schema(self, schema_id: int, name: str, encoding: str, data) -> None:
+        """A schema record read in the data section."""
+        self.schema_names[schema_id] = name
+        self.report.schemas.setdefault(name, (encoding, bytes(data)))
+
+    def define_channel(self, channel_id: int, schema_id: int, topic: str,
+                       metadata: dict[str, str]) -> tuple[str, str]:
+        """A channel record read in the data section; returns its (topic, type name)."""
+        channel = self.channels[channel_id] = (topic, self.schema_names.get(schema_id, ""))
+        self.report._channel_seen(topic, channel[1], metadata)
+        return channel
+
+    def records(self, decode: Callable[[bytes], list] = _record_items) -> Iterator[list]:
+        """The items of each readable chunk or loose schema, channel or message record, in
+        file order, as ``decode(buffer of records)`` returns them (by default
+        :func:`_chunk_records`'s (opcode, fields)); metadata records go to the report.
+
+        A chunk that cannot be decoded (CRC, codec, framing: ``decode`` raising) is
+        skipped and reported; broken framing, an unreadable loose record or a missing
+        data-end record or footer ends the file as truncated. Closes the file at the end.
+        """
+        report, label = self.report, self.label
+        has_summary = footer = False
+        found_chunks = 0  # every chunk record, readable or not
+        bad_before = len(report.bad_chunks)
+        try:
+            size = os.fstat(self.stream.fileno()).st_size
+            framed = _file_records(self.stream, size)
+            while True:
+                try:
+                    offset, opcode, body = next(framed)
+                except StopIteration:
+                    break
+                except (_RecordDamageError, OSError) as exc:
+                    report.truncated = True
+                    report.problem = f"{label}{exc}"
+                    break
+                report.bytes_read = self.base + offset
+                try:
+                    if opcode == _OP_CHUNK:
+                        found_chunks += 1
+                        try:
+                            items = decode(_chunk_payload(_parse_chunk(body)))
+                        except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
+                            reason = (str(exc) if isinstance(exc, ValueError)
+                                      else type(exc).__name__)
+                            report.bad_chunks.append((offset, f"{label}cannot decode ({reason})"))
+                            continue
+                        report.chunks += 1
+                    elif opcode in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
+                        items = decode(_RECORD_HEAD.pack(opcode, len(body)) + body)
+                    elif opcode == _OP_METADATA:
+                        name, values = _parse_metadata(body)
+                        report.metadata[name] = values
+                        continue
+                    else:
+                        has_summary = has_summary or opcode == _OP_DATA_END
+                        footer = footer or opcode == _OP_FOOTER
+                        continue
+                except (struct.error, ValueError, UnicodeDecodeError) as exc:
+                    report.truncated = True
+                    report.problem = (f"{label}unreadable record at byte {offset}: "
+                                      f"{type(exc).__name__}")
+                    break
+                yield items
+            if not report.truncated and not (has_summary and footer):
                 report.truncated = True
-                report.problem = f"{label}{exc}"
-                break
-            report.bytes_read = base + offset
-            try:
-                if opcode == _OP_CHUNK:
-                    try:
-                        parsed = list(_chunk_records(_chunk_payload(_parse_chunk(body))))
-                    except Exception as exc:  # noqa: BLE001 - any damage: CRC, codec, framing
-                        reason = str(exc) if isinstance(exc, ValueError) else type(exc).__name__
-                        report.bad_chunks.append((offset, f"{label}cannot decode ({reason})"))
-                        continue
-                    report.chunks += 1
-                elif opcode in (_OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
-                    parsed = list(_chunk_records(
-                        _RECORD_HEAD.pack(opcode, len(body)) + body))
-                elif opcode == _OP_METADATA:
-                    name, values = _parse_metadata(body)
-                    report.metadata[name] = values
+                report.problem = f"{label}{'no footer' if has_summary else 'no data-end record'}"
+                has_summary = False
+            if not report.truncated and self.summary_counts is not None:
+                # A record whose opcode was damaged into another kind is skipped without a
+                # trace (a chunk read as an index) or read as a message it is not: only the
+                # summary's counts show it.
+                chunks, messages = self.summary_counts
+                bad = len(report.bad_chunks) - bad_before
+                if found_chunks != chunks or (not bad and self.found_messages != messages):
+                    report.mismatches.append(
+                        f"{label}the summary lists {messages} messages in {chunks} chunks, "
+                        f"the data holds {self.found_messages} in {found_chunks}: records "
+                        "are damaged")
+        finally:
+            self.stream.close()
+        self.complete = has_summary
+
+
+def scan_bag(path: str | Path, report: ReadReport) -> Iterator[FileScan]:
+    """The files of the bag ``path`` (see :func:`bag_files`), each as a :class:`FileScan`
+    to be read through before the next is handed out; sets ``report.files`` and, at the
+    end, ``report.summary``.
+
+    Raises:
+        BagError: missing, empty or non-MCAP file, a folder that is not a bag (every file
+            is checked before any is handed out).
+    """
+    files = bag_files(path)
+    for file in files:
+        _open_bag(file).close()  # refuse a bad file before yielding anything
+    complete = 0
+    base = 0
+    for file in files:
+        report.files.append(str(file))
+        scan = FileScan(file, report, f"{file.name}: " if len(files) > 1 else "", base)
+        yield scan
+        complete += scan.complete
+        base += file.stat().st_size
+    report.summary = complete == len(files)
+
+
+def _read_file(scan: FileScan, topics: set[str] | None, last_time: int):
+    """The messages of one MCAP file (see :func:`read_bag`); returns the last log time."""
+    report, channels = scan.report, scan.channels
+    for items in scan.records():
+        for kind, fields in items:
+            if kind == _OP_MESSAGE:
+                scan.found_messages += 1
+                channel_id, log_time, publish_time, data = fields
+                channel = channels.get(channel_id)
+                if channel is None:
+                    report.orphaned += 1
                     continue
-                else:
-                    has_summary = has_summary or opcode == _OP_DATA_END
-                    footer = footer or opcode == _OP_FOOTER
+                if log_time < last_time:
+                    report.non_monotonic += 1
+                last_time = log_time
+                if topics is not None and channel[0] not in topics:
                     continue
-            except (struct.error, ValueError, UnicodeDecodeError) as exc:
-                report.truncated = True
-                report.problem = (f"{label}unreadable record at byte {offset}: "
-                                  f"{type(exc).__name__}")
-                break
-            for kind, fields in parsed:
-                if kind == _OP_MESSAGE:
-                    channel_id, log_time, publish_time, data = fields
-                    channel = channels.get(channel_id)
-                    if channel is None:
-                        report.orphaned += 1
-                        continue
-                    if log_time < last_time:
-                        report.non_monotonic += 1
-                    last_time = log_time
-                    if topics is not None and channel[0] not in topics:
-                        continue
-                    report.messages += 1
-                    yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
-                elif kind == _OP_CHANNEL:
-                    define_channel(*fields)
-                else:
-                    define_schema(*fields)
-        if not report.truncated and not (has_summary and footer):
-            report.truncated = True
-            report.problem = f"{label}{'no footer' if has_summary else 'no data-end record'}"
-            has_summary = False
-    finally:
-        stream.close()
-    if has_summary:
-        complete.append(path)
+                report.messages += 1
+                yield BagMessage(channel[0], channel[1], log_time, publish_time, data)
+            elif kind == _OP_CHANNEL:
+                scan.define_channel(*fields)
+            else:
+                scan.define_schema(*fields)
     return last_time
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from .config import ConfigError, read_yaml_mapping
 from .errors import UserError
+from .files import FileInputError, load_yaml, shown
 
 NODE_NAME = "gallop_monitor"
 STAY_PREFIX = "stays."
@@ -31,16 +32,6 @@ AXES = ("a1", "a2", "a3")
 
 class ParameterError(UserError, ValueError):
     """A parameter value, a params file or a ``--set`` is invalid (message names it)."""
-
-
-def shown(value, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters for a message (a 5000-digit number
-    must not become a 5000-character error line)."""
-    try:
-        text = repr(value)
-    except ValueError:  # an int past Python's digit limit for conversion to text
-        return "an integer of thousands of digits"
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 @dataclass(frozen=True)
@@ -95,9 +86,13 @@ class Parameter:
                 return f"{label} is empty or not set: give a list of strings"
             if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
                 return f"{label} must be a list of strings, got {shown(value)}"
+            if any("\x00" in v for v in value):
+                return f"{label} holds a NUL character, got {shown(value)}"
             return None
         if not isinstance(value, str):
             return f"{label} must be a string, got {shown(value)}"
+        if "\x00" in value:  # no ROS string, file name or topic holds one
+            return f"{label} holds a NUL character, got {shown(value)}"
         if self.choices and value not in self.choices:
             return f"{label} = {shown(value)} is not one of {', '.join(self.choices)}"
         return None
@@ -105,7 +100,7 @@ class Parameter:
     def _range_problem(self, number: float, label: str) -> str | None:
         if (self.low is not None and number < self.low) or (
                 self.high is not None and number > self.high):
-            return f"{label} = {number!r} is out of range ({self.range_text()})"
+            return f"{label} = {shown(number)} is out of range ({self.range_text()})"
         return None
 
     def range_text(self) -> str:
@@ -333,8 +328,8 @@ def problems(values: dict) -> list[str]:
     numbers = [x for x in (hysteresis, warn)
                if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)]
     if len(numbers) == 2 and not hysteresis < warn:
-        found.append(f"hysteresis = {hysteresis!r} must be less than warn_utilization "
-                     f"= {warn!r}")
+        found.append(f"hysteresis = {shown(hysteresis)} must be less than warn_utilization "
+                     f"= {shown(warn)}")
     return found
 
 
@@ -358,12 +353,11 @@ def parse_text(name: str, text: str):
     Raises:
         ParameterError: unknown parameter or invalid value, naming the parameter.
     """
-    import yaml
-
     spec = parameter(name)
     try:
-        value = yaml.safe_load(text) if text.strip() else ""
-    except yaml.YAMLError:
+        # The bounded loader: a 5000-digit number or an alias bomb is text, not a crash.
+        value = load_yaml(text, f"--set {name}") if text.strip() else ""
+    except FileInputError:
         value = text
     if spec.kind is str and not isinstance(value, str):
         value = text  # "II" or "0" stay text for a string parameter

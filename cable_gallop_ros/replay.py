@@ -6,6 +6,11 @@ recording with its parameters reproduces every published value and level
 exactly. Outputs go to CSV and/or MCAP (the node's topics and alerts); the
 summary says how long each stay spent in each level, when it first reached
 ERROR, its peak utilisation, and what was lost reading the bag.
+
+Two engines give that summary: the streaming monitor, message by message through
+the node's session (the reference; the only one that writes the node's topics as
+MCAP), and the vector engine (:mod:`vector_replay`), whole chunks as arrays with
+the same results; :func:`replay_bag` takes the vector engine when it can.
 """
 
 from __future__ import annotations
@@ -17,7 +22,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from . import parameters
+from .archive_stats import ExceedanceAccumulator
 from .bag import (
     IMU_TYPE,
     BagError,
@@ -28,6 +36,7 @@ from .bag import (
     read_bag,
     summary_topics,
 )
+from .errors import UserError
 from .model_file import load_model
 from .monitor import (
     NS_PER_S,
@@ -44,9 +53,15 @@ from .recording import DIAGNOSTICS_TOPIC, PARAMETERS_METADATA, OutputRecorder, o
 from .session import MonitorSession
 from .status import change_record
 from .stays import load_stays
+from .vector_monitor import BlockOutput
+from .vector_replay import run_vector
 from .vibration.fleet import FleetHealth, StayHealth
 
 WIND_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
+#: Diagnostics ticks replayed into a silence of the wind; then, once STALE, the replay
+#: jumps to the silence's end. The skipped ticks would all be the same STALE /diagnostics
+#: (in ``--mcap``); levels and summaries do not depend on them.
+SILENCE_TICKS = 3600
 CSV_FIELDS = (
     "time_s", "stay", "level", "reference_speed", "direction_deg", "direction_sigma_deg",
     "theta_deg", "alpha_deg", "beta_deg", "critical_speed", "margin", "utilization",
@@ -62,6 +77,7 @@ class StaySummary:
     first_error_time: float | None = None
     peak_utilization: float = math.nan
     least_margin: float = math.nan
+    least_margin_time: float | None = None
     level_changes: int = 0
     final_level: str = "STALE"
 
@@ -107,6 +123,7 @@ class ReplaySummary:
                     else s.first_error_time - self.start_time,
                     "peak_utilization": number(s.peak_utilization),
                     "least_margin": number(s.least_margin),
+                    "least_margin_time": s.least_margin_time,
                     "level_changes": s.level_changes,
                     "final_level": s.final_level,
                 }
@@ -120,6 +137,14 @@ class ReplaySummary:
         } | ({"health": self.health} if self.health else {})
 
 
+def _names(items) -> str:
+    """Names for a message: at most ten, each cut to 80 characters ("none" when empty)."""
+    items = sorted(items)
+    shown = [n if len(n) <= 80 else f"{n[:70]}..." for n in items[:10]]
+    more = f" and {len(items) - 10} more" if len(items) > 10 else ""
+    return (", ".join(shown) or "none") + more
+
+
 def find_wind_topics(topics: dict[str, str], speed_topic: str | None,
                      direction_topic: str | None) -> tuple[str, str]:
     """The speed and direction topics: given, or the ones ending in wind/speed, wind/direction.
@@ -131,22 +156,22 @@ def find_wind_topics(topics: dict[str, str], speed_topic: str | None,
     for given, suffix in ((speed_topic, "wind/speed"), (direction_topic, "wind/direction")):
         if given is not None:
             if given not in topics:
-                raise BagError(f"the bag has no topic {given}; topics: "
-                               f"{', '.join(sorted(topics)) or 'none'}")
+                raise BagError(f"the bag has no topic {_names([given])}; topics: "
+                               f"{_names(topics)}")
             name = given
         else:
             matches = sorted(t for t in topics if t.endswith(suffix))
             if not matches:
                 raise BagError(f"the bag has no wind topic ending in '{suffix}'; topics: "
-                               f"{', '.join(sorted(topics)) or 'none'} (name them with "
+                               f"{_names(topics)} (name them with "
                                "--speed-topic/--direction-topic)")
             if len(matches) > 1:
-                raise BagError(f"several topics end in '{suffix}': {', '.join(matches)}; "
+                raise BagError(f"several topics end in '{suffix}': {_names(matches)}; "
                                "choose one with --speed-topic/--direction-topic")
             name = matches[0]
         if topics[name] not in WIND_TYPES:
-            raise BagError(f"topic {name} has type {topics[name] or 'unknown'}; wind topics "
-                           f"must be {' or '.join(WIND_TYPES)}")
+            raise BagError(f"topic {_names([name])} has type {_names([topics[name] or 'unknown'])}"
+                           f"; wind topics must be {' or '.join(WIND_TYPES)}")
         chosen.append(name)
     return chosen[0], chosen[1]
 
@@ -235,12 +260,63 @@ def replay_setup(params_path: str | Path | None = None, sets: list[str] = (),
                        params)
 
 
+def _account_changes(summary: ReplaySummary, level_since: dict[str, tuple[Level, int]],
+                     changes: list[LevelChange]) -> None:
+    """Add level changes to the summary: the list, time in each level, first ERROR."""
+    for c in changes:
+        summary.changes.append(change_record(c))
+        s = summary.stays.get(c.name)
+        if s is None:
+            continue  # the anemometer
+        s.level_changes += 1
+        level, since = level_since[c.name]
+        s.seconds_in_level[level.name] = (s.seconds_in_level.get(level.name, 0.0)
+                                          + (c.time_ns - since) / 1e9)
+        level_since[c.name] = (c.level, c.time_ns)
+        if c.level == Level.ERROR and s.first_error_time is None:
+            s.first_error_time = c.time_ns / 1e9
+
+
+def _close_summary(summary: ReplaySummary, level_since: dict[str, tuple[Level, int]],
+                   first_t: int | None, last_t: int | None, levels: dict[str, Level],
+                   rejected: dict[str, int], report: ReadReport, messages: int,
+                   undecodable: int) -> None:
+    """The end of a replay: the last level runs to ``last_t``; counts and losses."""
+    summary.wind_messages, summary.undecodable = messages, undecodable
+    summary.start_time = None if first_t is None else first_t / 1e9
+    summary.end_time = None if last_t is None else last_t / 1e9
+    for name, s in summary.stays.items():
+        if name in level_since:
+            level, since = level_since[name]
+            s.seconds_in_level[level.name] = (
+                s.seconds_in_level.get(level.name, 0.0) + (last_t - since) / 1e9)
+        s.final_level = levels[name].name
+    summary.rejected = {k: v for k, v in rejected.items() if v}
+    summary.losses = report.losses() + summary.losses  # + what the replay found itself
+    if summary.undecodable:
+        summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
+    if summary.wind_messages == 0:
+        raise BagError(f"{summary.bag}: no readable messages on {summary.speed_topic} and "
+                       f"{summary.direction_topic}"
+                       + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
+
+
+def _csv_row(t_ns: int, stay: str, level: str, numbers: list[float],
+             assessed: bool, coefficient_set: str) -> list[str]:
+    """One CSV row (CSV_FIELDS): time [s], stay, level, the numbers from reference_speed
+    to damping_ratio (angles already in degrees), assessed, the deciding set's name."""
+    return [f"{t_ns / 1e9:.9f}", stay, level, *map(repr, numbers),
+            "true" if assessed else "false", coefficient_set]
+
+
 class _ReplayOutputs:
     """The session's outputs offline: summary accounting, CSV rows, an MCAP recording."""
 
     def __init__(self, summary: ReplaySummary, csv_path: str | None, mcap_path: str | None,
-                 namespace: str) -> None:
+                 namespace: str, exceedance: ExceedanceAccumulator | None = None) -> None:
         self.summary = summary
+        self.exceedance = exceedance
+        self._pairs: list[tuple] = []  # buffered for the exceedance table
         self._csv_file = (
             open(csv_path, "w", newline="", encoding="utf-8") if csv_path else None  # noqa: SIM115
         )
@@ -262,37 +338,31 @@ class _ReplayOutputs:
                 s.peak_utilization = r.peak_utilization
             if r.least_margin < s.least_margin or math.isnan(s.least_margin):
                 s.least_margin = r.least_margin
+                if not math.isnan(r.least_margin):
+                    s.least_margin_time = update.wind.time_ns / 1e9
+        if self.exceedance is not None:
+            wind = update.wind
+            self._pairs.append((wind.time_ns, wind.reference_speed, wind.direction_from,
+                                *(int(r.level) for r in update.stays)))
+            if len(self._pairs) >= 4096:
+                self.flush_pairs()
         if self._csv:
             wind = update.wind
-            t_s = f"{wind.time_ns / 1e9:.9f}"
+            deg = math.degrees
             for r in update.stays:
-                self._csv.writerow([
-                    t_s, r.name, r.level.name, repr(wind.reference_speed),
-                    repr(math.degrees(wind.direction_from)),
-                    repr(math.degrees(wind.direction_sigma)), repr(math.degrees(r.theta)),
-                    repr(math.degrees(r.alpha)), repr(math.degrees(r.beta)),
-                    repr(r.critical_speed), repr(r.margin), repr(r.utilization),
-                    repr(r.least_margin), repr(r.peak_utilization), repr(r.damping_ratio),
-                    str(r.assessed).lower(), r.coefficient_set,
-                ])
+                self._csv.writerow(_csv_row(wind.time_ns, r.name, r.level.name, [
+                    wind.reference_speed, deg(wind.direction_from), deg(wind.direction_sigma),
+                    deg(r.theta), deg(r.alpha), deg(r.beta), r.critical_speed, r.margin,
+                    r.utilization, r.least_margin, r.peak_utilization, r.damping_ratio],
+                    r.assessed, r.coefficient_set))
 
     def publish_update(self, update: Update) -> None:
+        """The stay values due at the output rate: the MCAP recording's topics."""
         if self.recorder:
             self.recorder.record_update(update)
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
-        for c in changes:
-            self.summary.changes.append(change_record(c))
-            s = self.summary.stays.get(c.name)
-            if s is None:
-                continue  # the anemometer
-            s.level_changes += 1
-            level, since = self.level_since[c.name]
-            s.seconds_in_level[level.name] = (s.seconds_in_level.get(level.name, 0.0)
-                                              + (c.time_ns - since) / 1e9)
-            self.level_since[c.name] = (c.level, c.time_ns)
-            if c.level == Level.ERROR and s.first_error_time is None:
-                s.first_error_time = c.time_ns / 1e9
+        _account_changes(self.summary, self.level_since, changes)
         if self.recorder:
             self.recorder.record_alert(text, t_ns)
 
@@ -304,6 +374,14 @@ class _ReplayOutputs:
         self.health_windows.setdefault(stay, []).append(dict(values))
         if self.recorder:
             self.recorder.record_health(stay, values, t_ns)
+
+    def flush_pairs(self) -> None:
+        """Hand the buffered pairs to the exceedance table."""
+        if self._pairs:
+            columns = list(zip(*self._pairs))
+            self.exceedance.add(np.array(columns[0], np.int64), np.array(columns[1]),
+                                np.array(columns[2]), [np.array(c) for c in columns[3:]])
+            self._pairs = []
 
     def close(self) -> None:
         if self._csv_file:
@@ -323,6 +401,8 @@ def replay_bag(
     progress=None,
     naming: DiagnosticsNaming | None = None,
     params: NodeParameters | None = None,
+    engine: str = "auto",
+    exceedance: ExceedanceAccumulator | None = None,
 ) -> ReplaySummary:
     """Run the monitor over a bag's wind, as the node would, and summarise.
 
@@ -344,14 +424,24 @@ def replay_bag(
         params: the node's parameters: the stays' accelerometers
             (``stays.<stay>.accelerometer.*``) are replayed as the node runs them, their
             windows analysed at the sample that cuts them (default: none).
+        engine: "stream" (the monitor sample by sample, as the node runs it),
+            "vector" (:mod:`vector_replay`: the same results from whole chunks as
+            arrays, many times faster; no MCAP output, not for the node's own
+            recordings) or "auto" (vector when it can, else stream).
+        exceedance: optional accumulator of time per level by wind sector and speed,
+            fed every pair and closed at the end of the bag.
 
     Raises:
         BagError: unreadable bag, no wind topics, wrong types.
+        ReplayError: ``engine`` "vector" where it cannot run.
     """
     naming = naming or DiagnosticsNaming()
     bag = Path(bag)
     topics = _topics_of(bag)
-    speed_topic, direction_topic = find_wind_topics(topics, speed_topic, direction_topic)
+    try:
+        speed_topic, direction_topic = find_wind_topics(topics, speed_topic, direction_topic)
+    except BagError as exc:  # several bags may be replayed: say which one
+        raise BagError(f"{bag}: {exc}") from None
     summary = ReplaySummary(str(bag), speed_topic, direction_topic)
     namespace = speed_topic.rsplit("/wind/speed", 1)[0] or ""
     health = FleetHealth(stays, params) if params is not None else None
@@ -360,9 +450,12 @@ def replay_bag(
                               if t not in (speed_topic, direction_topic)
                               and t not in accelerometers}
     summary.stays = {s.name: StaySummary() for s in stays}
+    if choose_engine(engine, topics, mcap_path, bool(accelerometers)) == "vector":
+        return _replay_vector(bag, summary, stays, settings, topics, csv_path, progress,
+                              naming, exceedance)
     monitor = WindMonitor(stays, settings)
     speed_type, direction_type = topics[speed_topic], topics[direction_topic]
-    outputs = _ReplayOutputs(summary, csv_path, mcap_path, namespace)
+    outputs = _ReplayOutputs(summary, csv_path, mcap_path, namespace, exceedance)
     node_label = naming.node_label(namespace)
     session = MonitorSession(monitor, outputs, node_label, naming.hardware_id,
                              naming.output_rate, health)
@@ -395,6 +488,11 @@ def replay_bag(
             while not recorded_ticks and next_tick <= t:
                 session.tick(next_tick)
                 next_tick += period_ns
+                if (last_t is not None and next_tick - last_t > SILENCE_TICKS * period_ns
+                        and next_tick <= t and monitor.input_level == Level.STALE):
+                    # A silence of years would be billions of identical STALE ticks:
+                    # after the first SILENCE_TICKS of a silence, jump to its end.
+                    next_tick += (t - next_tick) // period_ns * period_ns
             last_t = t
             entry = accelerometers.get(msg.topic)
             if entry is not None:
@@ -435,24 +533,112 @@ def replay_bag(
         outputs.close()
     if progress is not None:
         progress(total, total)
-    summary.wind_messages, summary.undecodable = messages, undecodable
-    summary.start_time = None if first_t is None else first_t / 1e9
-    summary.end_time = None if last_t is None else last_t / 1e9
-    for name, s in summary.stays.items():
-        if name in outputs.level_since:
-            level, since = outputs.level_since[name]
-            s.seconds_in_level[level.name] = (
-                s.seconds_in_level.get(level.name, 0.0) + (last_t - since) / 1e9)
-        s.final_level = monitor.levels[name].name
-    summary.rejected = {k: v for k, v in monitor.stats.rejected.items() if v}
-    summary.losses = report.losses() + summary.losses
+    if exceedance is not None:
+        outputs.flush_pairs()
+        exceedance.close(last_t if last_t is not None else 0)
+    _close_summary(summary, outputs.level_since, first_t, last_t, monitor.levels,
+                   monitor.stats.rejected, report, messages, undecodable)
     if health:
         summary.health = _health_summary(health, outputs.health_windows)
-    if summary.undecodable:
-        summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
-    if summary.wind_messages == 0:
-        raise BagError(f"{bag}: no readable messages on {speed_topic} and {direction_topic}"
-                       + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
+    return summary
+
+
+ENGINES = ("auto", "stream", "vector")
+
+
+class ReplayError(UserError, ValueError):
+    """A replay cannot run as asked (e.g. the vector engine with an MCAP output)."""
+
+
+def choose_engine(engine: str, topics: dict[str, str], mcap_path: str | None,
+                  accelerometers: bool = False) -> str:
+    """"stream" or "vector" for a replay of a bag with ``topics`` (topic -> type).
+
+    The vector engine gives the summary and the CSV; the node's topics, alerts and
+    /diagnostics as MCAP, replays timed by a node recording's own /diagnostics, and
+    cable health from accelerometers (``accelerometers``: the stays have some in the
+    bag) stay on the streaming path, which reproduces them byte for byte.
+
+    Raises:
+        ReplayError: ``engine`` is "vector" where it cannot run, or unknown.
+    """
+    if engine not in ENGINES:
+        raise ReplayError(f"unknown replay engine {engine!r}; use {', '.join(ENGINES)}")
+    why = []
+    if mcap_path:
+        why.append("it does not write the node's topics as MCAP (--mcap)")
+    if topics.get(DIAGNOSTICS_TOPIC) == "diagnostic_msgs/msg/DiagnosticArray":
+        why.append("the bag has the node's /diagnostics, the timer of its replay")
+    if accelerometers:
+        why.append("cable health from accelerometers runs sample by sample")
+    if engine == "auto":
+        return "stream" if why else "vector"
+    if engine == "vector" and why:
+        raise ReplayError(f"the vector engine cannot replay this: {'; '.join(why)}; use "
+                          "--engine stream or auto")
+    return engine
+
+
+def _csv_rows(out: BlockOutput, stays: list[StaySpec]) -> list[list[str]]:
+    """The CSV rows of one block of the vector engine, in the streaming engine's order."""
+    wind = out.wind
+    deg = 180.0 / math.pi  # math.degrees' factor
+    columns = []
+    for stay, arrays in zip(stays, out.stays):
+        m = arrays.margin
+        numbers = [wind.reference_speed, wind.direction_from * deg,
+                   wind.direction_sigma * deg, arrays.theta * deg, m["alpha"] * deg,
+                   m["beta"] * deg, m["critical_speed"], m["margin"], m["utilization"],
+                   arrays.least_margin, arrays.peak_utilization, m["damping_ratio"]]
+        columns.append(([Level(x).name for x in arrays.level.tolist()],
+                        list(zip(*(x.tolist() for x in numbers))), m["assessed"].tolist(),
+                        list(map(stay.evaluator.set_name, m["set_index"].tolist()))))
+    return [_csv_row(t, stay.name, levels[k], list(numbers[k]), assessed[k], sets[k])
+            for k, t in enumerate(wind.time.tolist())
+            for stay, (levels, numbers, assessed, sets) in zip(stays, columns)]
+
+
+def _replay_vector(bag: Path, summary: ReplaySummary, stays: list[StaySpec],
+                   settings: MonitorSettings, topics: dict[str, str], csv_path: str | None,
+                   progress, naming: DiagnosticsNaming,
+                   exceedance: ExceedanceAccumulator | None) -> ReplaySummary:
+    """replay_bag with the vector engine (:func:`vector_replay.run_vector`)."""
+    handle = open(csv_path, "w", newline="", encoding="utf-8") if csv_path else None  # noqa: SIM115
+    writer = csv.writer(handle) if handle else None
+
+    def on_block(out: BlockOutput) -> None:
+        if writer:
+            writer.writerows(_csv_rows(out, stays))
+        if exceedance is not None:
+            exceedance.add(out.wind.time, out.wind.reference_speed, out.wind.direction_from,
+                           [arrays.level for arrays in out.stays])
+
+    try:
+        if writer:
+            writer.writerow(CSV_FIELDS)
+        run = run_vector(
+            bag, stays, settings, (summary.speed_topic, topics[summary.speed_topic]),
+            (summary.direction_topic, topics[summary.direction_topic]),
+            int(round(naming.period * NS_PER_S)), on_block=on_block, progress=progress,
+            with_mean=writer is not None, exact=writer is not None,
+            bins=None if exceedance is None else exceedance.bins)
+    finally:
+        if handle:
+            handle.close()
+    if exceedance is not None:
+        exceedance.close(run.end_time if run.end_time is not None else 0)
+    summary.updates = run.updates
+    for name, extremes in run.extremes.items():
+        stay = summary.stays[name]
+        stay.peak_utilization = extremes.peak_utilization
+        stay.least_margin = extremes.least_margin
+        if extremes.least_margin_time is not None:
+            stay.least_margin_time = extremes.least_margin_time / 1e9
+    level_since = ({} if run.first_time is None
+                   else {x.name: (Level.STALE, run.first_time) for x in stays})
+    _account_changes(summary, level_since, run.changes)
+    _close_summary(summary, level_since, run.first_time, run.end_time, run.levels,
+                   run.rejected, run.report, run.messages, run.undecodable)
     return summary
 
 

@@ -28,7 +28,7 @@ LAYERS = [
     # one margin arithmetic
     "margin",
     # parameters, monitor, statuses, the session and the stays
-    "parameters", "monitor",
+    "parameters", "monitor", "vector_monitor",
     # cable health from vibration, ROS-free and streaming: below the session, which will
     # feed the per-stay health monitor as it feeds the wind monitor
     "vibration", "vibration.stay", "vibration.identify", "vibration.response",
@@ -38,10 +38,12 @@ LAYERS = [
     "vibration.fleet",
     "status", "session", "stays",
     # bags and the one recorder
-    "bag", "interfaces", "recording", "wind_source",
-    # simulated vibration bags (simulator, recipes), then the offline replay
+    "bag", "bag_arrays", "interfaces", "recording", "wind_source",
+    # simulated vibration bags (simulator, recipes), then the offline replay: over arrays
+    # (below replay, which chooses it), archive statistics, replay, archives
     "vibration.simulate", "vibration.recipes",
-    "replay",
+    "vector_replay", "archive_stats",
+    "replay", "archive",
     # a bag's vibration through the health monitor, figures
     "vibration.analysis", "plots",
     # ROS shells

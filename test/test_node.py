@@ -501,7 +501,7 @@ def test_integer_for_real_parameter_is_taken_as_that_number(startup_runs):
     ("stay_names_empty", ("stay_names is empty",)),
     ("misspelt_parameter", ("unknown parameter warn_utilisation",
                             "did you mean warn_utilization?")),
-    ("huge_integer", ("input_queue_depth must be a whole number", "(5002 characters)")),
+    ("huge_integer", ("input_queue_depth must be a whole number", "777...777")),
     ("accelerometer_axis_map", (f"stays.{STAY}.accelerometer.axis_map", "'x,y,z'")),
     ("accelerometer_topic", (f"stays.{STAY}.accelerometer.topic", "not a valid topic name")),
 ])
