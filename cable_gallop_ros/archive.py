@@ -20,10 +20,12 @@ worker once.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -198,10 +200,18 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
                 lambda read, size, base=done[0]: progress(base + read, total, done[1]))
             results.append(finished(replay_one(bag, setup, options, partial)))
     else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
-                                 initargs=(setup, options)) as pool:
-            futures = [pool.submit(_replay_in_worker, str(b)) for b in bags]
-            results = [finished(f.result()) for f in as_completed(futures)]
+        results = []
+        try:
+            with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
+                                     initargs=(setup, options)) as pool:
+                futures = [pool.submit(_replay_in_worker, str(b)) for b in bags]
+                results = [finished(f.result()) for f in as_completed(futures)]
+        except BrokenProcessPool:
+            # A worker killed (out of memory, a signal): nothing of this run is merged.
+            raise ArchiveError(
+                f"a replay worker process died after {len(results)} of {len(bags)} bags "
+                "(killed? out of memory?); nothing was merged: run again, or with fewer "
+                "--jobs") from None
     return sorted(results, key=lambda r: (r.start_time is None, r.start_time or 0.0, r.bag))
 
 
@@ -209,6 +219,7 @@ def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
+        from distributed.scheduler import KilledWorker
     except ImportError as exc:
         raise ArchiveError(f"--scheduler needs dask distributed ({exc}); install it with "
                            "pip install 'cable_gallop_ros[cluster]'") from None
@@ -219,13 +230,39 @@ def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ArchiveError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+
+    results: list[BagResult] = []
+    # A lost scheduler makes the client log a traceback per reconnection attempt from
+    # its own thread; the one line below says it instead.
+    client_log = logging.getLogger("distributed.client")
+    level = client_log.level
+    client_log.setLevel(logging.CRITICAL)
     try:
         shipped = client.scatter((setup, options), broadcast=True)
         futures = [client.submit(_replay_shipped, str(b), shipped, pure=False) for b in bags]
-        return [finished(f.result()) for f in dask_completed(futures)]
+        for future in dask_completed(futures):
+            results.append(finished(future.result()))
+        client_log.setLevel(level)  # kept quiet after a failure: it goes on retrying
+        return results
+    except (OSError, TimeoutError, CancelledError, KilledWorker) as exc:
+        # The cluster went away or lost its workers mid-run (a task's own error is a
+        # bug and keeps its traceback); CommClosedError is an OSError.
+        reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise ArchiveError(
+            f"the Dask cluster of {scheduler_text(scheduler)} failed after {len(results)} of "
+            f"{len(bags)} bags ({type(exc).__name__}: {reason}); nothing was merged") from None
     finally:
         if client is not scheduler:
             client.close()
+
+
+def scheduler_text(scheduler) -> str:
+    """A scheduler (an address or a ``distributed.Client``) for a message, without
+    asking the scheduler (it may be gone)."""
+    if isinstance(scheduler, str):
+        return scheduler
+    address = getattr(getattr(scheduler, "scheduler", None), "address", None)
+    return address if isinstance(address, str) else "the client's scheduler"
 
 
 def _replay_shipped(bag: str, shipped) -> BagResult:

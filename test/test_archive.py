@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -324,6 +325,68 @@ def test_a_dead_dask_scheduler_is_one_line(archive, monkeypatch):
     text = str(caught.value)
     assert text.startswith(f"cannot reach the Dask scheduler tcp://127.0.0.1:{port}")
     assert "\n" not in text
+
+
+def _die_in_worker(bag: str):
+    """A replay worker killed mid-run (as by the kernel's out-of-memory killer)."""
+    import os
+
+    os._exit(9)
+
+
+def test_a_worker_process_that_dies_is_one_line(archive, monkeypatch):
+    from cable_gallop_ros import archive as archive_module
+
+    folder, params = archive
+    # The pool's processes are forked from this one: they run the patched function.
+    monkeypatch.setattr(archive_module, "_replay_in_worker", _die_in_worker)
+    with pytest.raises(archive_module.ArchiveError) as caught:
+        replay_archive(archive_bags([folder]), replay_setup(params), jobs=2)
+    text = str(caught.value)
+    assert text.startswith("a replay worker process died after 0 of ") and "\n" not in text
+
+
+def test_a_dask_scheduler_lost_mid_run_is_one_line(archive):
+    import signal
+    import socket
+
+    from cable_gallop_ros import archive as archive_module
+
+    folder, params = archive
+    bags = archive_bags([folder])
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                  "--host", "127.0.0.1", "--port", str(port),
+                                  "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                               "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                              **quiet)
+    try:
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+
+        def kill_scheduler(*_):  # after the first bag's result
+            if scheduler.poll() is None:
+                scheduler.send_signal(signal.SIGKILL)
+
+        with pytest.raises(archive_module.ArchiveError) as caught:
+            replay_archive(bags, replay_setup(params), scheduler=address,
+                           progress=kill_scheduler)
+        text = str(caught.value)
+        done = re.match(rf"the Dask cluster of {re.escape(address)} failed after (\d+) of "
+                        rf"{len(bags)} bags", text)
+        assert done and 1 <= int(done.group(1)) < len(bags), text
+        assert "nothing was merged" in text and "\n" not in text
+    finally:
+        for process in (worker, scheduler):
+            process.kill()
+            process.wait(timeout=30)
 
 
 def test_compare_with_a_second_parameter_file(archive, tmp_path):
