@@ -94,6 +94,7 @@ EAGER_STAYS = 50
 TOPIC_SLICE = 0.02
 TOPIC_TICK = 0.025
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
+SENSOR_KEYS = "accelerometer"  # the stay parameters declared only when given
 #: Per-stay topics are published this many stays at a time, each slice one executor
 #: callback (about 7 x 9 us per stay): a due update of 1000 stays (7000 publishes, about
 #: 60 ms) would otherwise hold every wind pair behind it. The fleet message, alerts and
@@ -145,8 +146,14 @@ class GallopMonitorNode(Node):
         values = {spec.name: self._declare(spec.name, spec) for spec in parameters.SCHEMA}
         # Checked before their parameters are declared: a repeated name would be
         # declared twice, an invalid token would make an invalid parameter name.
+        # A stay's accelerometer parameters are declared only if the params give one of
+        # them: declaring a dozen unused parameters for each of 1000 stays costs about
+        # 0.8 s of start-up (rclpy, ~60 us each). The others take their defaults.
+        with_sensors = self._stays_with_sensors()
         stays_values = {
             stay: {spec.name: self._declare(f"stays.{stay}.{spec.name}", spec)
+                   if stay in with_sensors or not spec.name.startswith(SENSOR_KEYS)
+                   else spec.coerce(spec.default)
                    for spec in parameters.STAY_SCHEMA}
             for stay in check_stay_names(values["stay_names"])}
         for stay, stay_values in stays_values.items():
@@ -235,6 +242,15 @@ class GallopMonitorNode(Node):
                 close = difflib.get_close_matches(name, known, n=1)
                 hint = f" (did you mean {close[0]}?)" if close else ""
                 raise ParameterError(f"unknown parameter {name}{hint}") from None
+
+    def _stays_with_sensors(self) -> set[str]:
+        """Stays whose params give any ``stays.<stay>.accelerometer...`` key."""
+        found = set()
+        for name in self._parameter_overrides:
+            parts = name.split(".")
+            if len(parts) > 3 and parts[0] == "stays" and parts[2].startswith(SENSOR_KEYS):
+                found.add(parts[1])
+        return found
 
     def _declare(self, name: str, spec: Parameter):
         """Declare ``name`` and return its value, checked by the schema.

@@ -203,6 +203,28 @@ def ros_env():
         yield env
 
 
+def test_accelerometer_parameters_are_declared_only_for_stays_that_give_one(ros_env,
+                                                                           model_path):
+    # Unused, they would cost 1000 stays about 0.8 s of start-up.
+    from rclpy.parameter import Parameter
+
+    from cable_gallop_ros.node import GallopMonitorNode
+
+    overrides = [Parameter("stay_names", value=["north", "south"]),
+                 Parameter("stays.north.model_file", value=str(model_path)),
+                 Parameter("stays.south.model_file", value=str(model_path)),
+                 Parameter("stays.north.accelerometer.topic", value="north/accel")]
+    node = GallopMonitorNode(namespace=f"/declared{os.getpid()}",
+                             parameter_overrides=overrides)
+    try:
+        assert node.has_parameter("stays.north.accelerometer.topic")
+        assert node.has_parameter("stays.north.accelerometer.rate")  # the sensor's defaults
+        assert not node.has_parameter("stays.south.accelerometer.topic")
+        assert node.has_parameter("stays.south.model_file")
+    finally:
+        node.destroy_node()
+
+
 def first_seconds(source: Path, target: Path, seconds: float) -> Path:
     """The first ``seconds`` of a bag, as a bag (same channels and QoS)."""
     messages = list(read_bag(source, ReadReport()))
