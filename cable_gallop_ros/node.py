@@ -1,7 +1,7 @@
 """gallop_monitor: the ROS 2 node around :class:`session.MonitorSession`.
 
 Subscribes to wind speed and direction (std_msgs Float64 or Float32, sensor-data
-QoS), and to each stay's accelerometer where one is configured (sensor_msgs/Imu), and
+QoS), and to each stay's accelerometers where configured (sensor_msgs/Imu), and
 publishes, per stay under the node's namespace:
 
     <stay>/margin, utilization, critical_speed, least_margin, alpha, beta,
@@ -9,6 +9,8 @@ publishes, per stay under the node's namespace:
     <stay>/frequency/<mode>, measured_damping/<mode>, tension, tension_change,
     amplitude_ratio, observed_onset/<mode>
                                           std_msgs/Float64, stays with an accelerometer
+                                          (several: combined, and
+                                          <stay>/<sensor>/amplitude_ratio each)
     fleet                                 std_msgs/Float64MultiArray (every stay, labelled)
     /diagnostics                          diagnostic_msgs/DiagnosticArray
     alerts                                std_msgs/String (JSON), reliable + transient local
@@ -82,7 +84,7 @@ from .status import (
     transport_status,
 )
 from .stays import check_stay_names, load_stays
-from .vibration.fleet import HEALTH_TOPICS, AnalysisWorker, FleetHealth, StayHealth
+from .vibration.fleet import AnalysisWorker, FleetHealth, StayHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 #: The topics of this many stays exist when the node reports ready; the others' are
@@ -318,9 +320,7 @@ class GallopMonitorNode(Node):
         when it has an accelerometer)."""
         name = self._names[self._created]
         entry = self._health_by_name.get(name)
-        health = () if entry is None else [
-            pattern.format(label=label) for pattern in HEALTH_TOPICS
-            for label in (entry.labels if "{label}" in pattern else ("",))]
+        health = () if entry is None else entry.topics()
         self._stay_publishers[self._created] = {
             topic: self.create_publisher(Float64, f"{name}/{topic}", 10,
                                          event_callbacks=self._quiet)
@@ -426,7 +426,7 @@ class GallopMonitorNode(Node):
                          reliability=qos_profile_sensor_data.reliability,
                          durability=qos_profile_sensor_data.durability,
                          history=qos_profile_sensor_data.history)
-        for entry in self._health.stays:
+        for entry in self._health.sensors:
             try:
                 subscription = self.create_subscription(
                     Imu, entry.topic, functools.partial(self._on_imu, entry), qos,
@@ -434,11 +434,11 @@ class GallopMonitorNode(Node):
                         incompatible_qos=self._incompatible_input_qos,
                         message_lost=self._input_lost, use_default_callbacks=False))
             except (InvalidTopicNameException, ValueError) as exc:
-                raise ParameterError(f"stays.{entry.name}.accelerometer.topic = "
+                raise ParameterError(f"stays.{entry.name}.{entry.sensor}.topic = "
                                      f"{entry.topic!r} is not a valid topic name: "
                                      f"{str(exc).splitlines()[0]}") from None
             self._imu_subscriptions.append((entry, subscription))
-            self._imu_topics[entry.name] = subscription.topic_name
+            self._imu_topics[entry.key] = subscription.topic_name
         # Windows go to one worker thread, in the order they were cut; results come back
         # through a guard condition: published, recorded and levelled on the executor
         # thread, like everything else.
@@ -479,7 +479,7 @@ class GallopMonitorNode(Node):
             entry.no_clock += 1  # no time to log it at: /clock missing
             return
         if self._recorder is not None:
-            self._recorder.record_input(self._imu_topics[entry.name], IMU_TYPE, data, t_ns)
+            self._recorder.record_input(self._imu_topics[entry.key], IMU_TYPE, data, t_ns)
         try:
             sample = decode_imu_sample(data)
         except BagError:

@@ -15,6 +15,7 @@ parameter accepts a whole number (``window: 5`` is 5.0), never a bool or a strin
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,13 @@ NODE_NAME = "gallop_monitor"
 STAY_PREFIX = "stays."
 #: The per-stay accelerometer parameters are ``stays.<stay>.accelerometer.<key>``.
 ACCELEROMETER = "accelerometer."
+#: Most accelerometers per stay: the first is ``accelerometer.*``, the further ones
+#: ``accelerometer_2.*`` ... ``accelerometer_<MAX_ACCELEROMETERS>.*`` (fixed names: the
+#: node declares its parameters once, at start).
+MAX_ACCELEROMETERS = 4
+#: The key prefix of each accelerometer of a stay, in order (the first is the one above).
+SENSOR_PREFIXES = (ACCELEROMETER,) + tuple(f"accelerometer_{k}."
+                                           for k in range(2, MAX_ACCELEROMETERS + 1))
 AXES = ("a1", "a2", "a3")
 
 
@@ -236,6 +244,24 @@ STAY_SCHEMA: tuple[Parameter, ...] = (
        "differs from the design by more than this fraction (beyond 2 sigma)", "", 0.001,
        0.5, read_only=True, section="stay"),
 )
+#: The keys of one accelerometer (without its prefix), from the first one's entries.
+SENSOR_KEYS = tuple(p.name[len(ACCELEROMETER):] for p in STAY_SCHEMA
+                    if p.name.startswith(ACCELEROMETER))
+
+
+def _further_sensor(spec: Parameter, prefix: str) -> Parameter:
+    """The entry of a further accelerometer's key: the first one's, renamed."""
+    description = spec.description
+    if spec.name == f"{ACCELEROMETER}topic":
+        before = SENSOR_PREFIXES[SENSOR_PREFIXES.index(prefix) - 1]
+        description = (f"sensor_msgs/msg/Imu topic of a further accelerometer of the stay "
+                       f"('' = none; needs {before}topic)")
+    return dataclasses.replace(spec, name=prefix + spec.name[len(ACCELEROMETER):],
+                               description=description)
+
+
+STAY_SCHEMA += tuple(_further_sensor(p, prefix) for prefix in SENSOR_PREFIXES[1:]
+                     for p in STAY_SCHEMA if p.name.startswith(ACCELEROMETER))
 
 BY_NAME: dict[str, Parameter] = {p.name: p for p in SCHEMA}
 STAY_BY_NAME: dict[str, Parameter] = {p.name: p for p in STAY_SCHEMA}
@@ -286,25 +312,42 @@ def axis_map_problem(text: str, label: str) -> str | None:
     return None
 
 
+def sensor_values(values: dict, prefix: str = ACCELEROMETER) -> dict:
+    """The parameters of one accelerometer of a stay (``prefix``: one of
+    :data:`SENSOR_PREFIXES`), keys without the prefix."""
+    return {key[len(prefix):]: value for key, value in values.items()
+            if key.startswith(prefix)}
+
+
 def stay_problems(stay: str, values: dict) -> list[str]:
     """The problems of one stay's parameters that tie values together (each value is
-    checked by its schema entry already): the axis map, and the accelerometer's rates,
-    window and step."""
+    checked by its schema entry already): per accelerometer the axis map, its rates,
+    window and step; between them, a further accelerometer without the one before it and
+    two on the same topic. The node and the replay (its params file) both check here."""
     found = []
-    a = {key[len(ACCELEROMETER):]: value for key, value in values.items()
-         if key.startswith(ACCELEROMETER)}
-    label = f"{STAY_PREFIX}{stay}.{ACCELEROMETER}"
-    if not a.get("topic"):
-        return found
-    text = axis_map_problem(str(a.get("axis_map", "")), f"{label}axis_map")
-    if text:
-        found.append(text)
-    if a["output_rate"] > a["rate"]:
-        found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
-                     f"{label}rate = {a['rate']!r}")
-    if a["window"] * a["output_rate"] < 16:
-        found.append(f"{label}window = {a['window']!r} s holds fewer than 16 samples at "
-                     f"output_rate {a['output_rate']!r} Hz")
+    topics: dict[str, str] = {}
+    for number, prefix in enumerate(SENSOR_PREFIXES):
+        a = sensor_values(values, prefix)
+        label = f"{STAY_PREFIX}{stay}.{prefix}"
+        if not a.get("topic"):
+            continue
+        if number and not values.get(f"{SENSOR_PREFIXES[number - 1]}topic"):
+            found.append(f"{label}topic is set but {STAY_PREFIX}{stay}."
+                         f"{SENSOR_PREFIXES[number - 1]}topic is not (number the "
+                         "accelerometers of a stay from the first, without gaps)")
+        if a["topic"] in topics:
+            found.append(f"{label}topic = {shown(a['topic'])} is also "
+                         f"{topics[a['topic']]}topic: each accelerometer needs its own topic")
+        topics.setdefault(a["topic"], label)
+        text = axis_map_problem(str(a.get("axis_map", "")), f"{label}axis_map")
+        if text:
+            found.append(text)
+        if a["output_rate"] > a["rate"]:
+            found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
+                         f"{label}rate = {a['rate']!r}")
+        if a["window"] * a["output_rate"] < 16:
+            found.append(f"{label}window = {a['window']!r} s holds fewer than 16 samples "
+                         f"at output_rate {a['output_rate']!r} Hz")
     return found
 
 
@@ -474,11 +517,19 @@ def _default_text(spec: Parameter) -> str:
 
 
 def readme_table() -> str:
-    """The README's parameter table (markdown), generated from the schema."""
+    """The README's parameter table (markdown), generated from the schema. The further
+    accelerometers (``accelerometer_2.*`` ...) have the first one's keys and defaults: one
+    row says so."""
     rows = ["| parameter | default | range | unit | meaning |", "|---|---|---|---|---|"]
+    further = tuple(SENSOR_PREFIXES[1:])
     for spec, name in [(p, p.name) for p in SCHEMA] + [
-            (p, f"stays.<name>.{p.name}") for p in STAY_SCHEMA]:
+            (p, f"stays.<name>.{p.name}") for p in STAY_SCHEMA
+            if not p.name.startswith(further)]:
         start = " *start*" if spec.read_only else ""
         rows.append(f"| `{name}`{start} | {_default_text(spec)} | {spec.range_text()} | "
                     f"{spec.unit} | {spec.description} |")
+    rows.append(f"| `stays.<name>.{further[0]}*` ... `{further[-1]}*` *start* | as "
+                f"`{ACCELEROMETER}*` |  |  | further accelerometers of the stay, each with "
+                f"every key of `{ACCELEROMETER}*` (topic '' = none); a further one needs "
+                "the one before it and its own topic |")
     return "\n".join(rows)

@@ -48,7 +48,13 @@ from .monitor import (
     WindMonitor,
 )
 from .package_data import package_file
-from .parameters import NODE_NAME, NodeParameters, ParameterError, load_parameters_file
+from .parameters import (
+    ACCELEROMETER,
+    NODE_NAME,
+    NodeParameters,
+    ParameterError,
+    load_parameters_file,
+)
 from .recording import DIAGNOSTICS_TOPIC, PARAMETERS_METADATA, OutputRecorder, output_topic
 from .session import MonitorSession
 from .status import change_record
@@ -644,39 +650,47 @@ def _replay_vector(bag: Path, summary: ReplaySummary, stays: list[StaySpec],
 
 def _accelerometer_topics(health: FleetHealth | None, topics: dict[str, str],
                           namespace: str, summary: ReplaySummary) -> dict[str, StayHealth]:
-    """Full topic -> stay of every configured accelerometer the bag holds as Imu; the
-    others are named as losses (relative topics resolve under the namespace of the wind
-    topics, as the node's do under its own)."""
+    """Full topic -> accelerometer of every configured accelerometer the bag holds as Imu;
+    the others are named as losses (relative topics resolve under the namespace of the
+    wind topics, as the node's do under its own)."""
     found: dict[str, StayHealth] = {}
-    for entry in health.stays if health else ():
+    for entry in health.sensors if health else ():
         topic = entry.topic if entry.topic.startswith("/") else output_topic(namespace,
                                                                            entry.topic)
         if topics.get(topic) == IMU_TYPE:
             found[topic] = entry
         else:
+            which = "" if entry.sensor == ACCELEROMETER.rstrip(".") else f" {entry.sensor}"
             summary.losses.append(
-                f"stay {entry.name}: the bag has no {IMU_TYPE} topic {topic}"
+                f"stay {entry.name}{which}: the bag has no {IMU_TYPE} topic {topic}"
                 + (f" (it is {topics[topic]})" if topic in topics else ""))
     return found
 
 
 def _health_summary(health: FleetHealth, windows: dict[str, list[dict[str, float]]]
                     ) -> dict[str, dict]:
-    """Per stay with an accelerometer: its windows, levels and input counters."""
+    """Per stay with an accelerometer: its windows, levels and input counters (of its
+    first accelerometer; with several, each one's under ``sensors``)."""
     out = {}
-    for entry in health.stays:
-        stats = entry.monitor.stats
-        mine = windows.get(entry.name, [])
-        out[entry.name] = {
-            "topic": entry.topic, "windows": len(mine), "final_level": entry.level.name,
-            "worst_level": entry.worst.name,
+    for stay in health.stays:
+        mine = windows.get(stay.name, [])
+        inputs = {entry.sensor: {
+            "topic": entry.topic, "input": {
+                "accepted": entry.monitor.stats.accepted,
+                "rejected": dict(entry.monitor.stats.rejected), "malformed": entry.malformed,
+                "gaps": entry.monitor.stats.gaps,
+                "missing_bins": entry.monitor.stats.missing_bins,
+                "windows_withheld": dict(entry.monitor.stats.windows_rejected)}}
+            for entry in stay.sensors}
+        first = inputs[stay.sensors[0].sensor]
+        out[stay.name] = {
+            "topic": first["topic"], "windows": len(mine), "final_level": stay.level.name,
+            "worst_level": stay.worst.name,
             "peak_amplitude_ratio": max((w["amplitude_ratio"] for w in mine
                                          if "amplitude_ratio" in w), default=None),
-            "last": mine[-1] if mine else {},
-            "input": {"accepted": stats.accepted, "rejected": dict(stats.rejected),
-                      "malformed": entry.malformed, "gaps": stats.gaps,
-                      "missing_bins": stats.missing_bins,
-                      "windows_withheld": dict(stats.windows_rejected)}}
+            "last": mine[-1] if mine else {}, "input": first["input"]}
+        if len(stay.sensors) > 1:
+            out[stay.name]["sensors"] = inputs
     return out
 
 

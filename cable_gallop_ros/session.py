@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from .monitor import NS_PER_S, LevelChange, Update, WindMonitor
 from .status import Status, alert_json, statuses
-from .vibration.fleet import FleetHealth, StayHealth, health_values
+from .vibration.fleet import FleetHealth, StayHealth, combined_values
 
 if TYPE_CHECKING:  # the analysis (scipy) is imported only where a stay has an accelerometer
     from .vibration.health import HealthResult, WindowJob
@@ -142,11 +142,12 @@ class MonitorSession:
 
     def finish(self, entry: StayHealth, result: HealthResult, t_ns: int
                ) -> LevelChange | None:
-        """Publish an analysed window of ``entry`` cut by the sample logged at ``t_ns``:
-        its health values; the alert and /diagnostics if the vibration level changed
-        (returned)."""
-        self.outputs.publish_health(entry.name, health_values(result, entry.labels), t_ns)
-        change = self.health.apply(entry, result, t_ns)
+        """Publish an analysed window of the accelerometer ``entry`` cut by the sample
+        logged at ``t_ns``: its stay's health values (the stay's accelerometers combined);
+        the alert and /diagnostics if the stay's vibration level changed (returned)."""
+        stay, combined, change = self.health.apply(entry, result, t_ns)
+        self.outputs.publish_health(
+            entry.name, combined_values(combined, stay.labels, len(stay.sensors) > 1), t_ns)
         if change is not None:
             self._announce([change], t_ns)
         return change

@@ -15,7 +15,7 @@ import math
 from typing import NamedTuple
 
 from .monitor import REJECT_REASONS, Level, LevelChange, StayResult, StaySpec, WindMonitor
-from .vibration.fleet import VIBRATION, FleetHealth, StayHealth
+from .vibration.fleet import VIBRATION, FleetHealth, StayHealth, StayVibration, peak_amplitude
 
 #: Diagnostic level bytes (diagnostic_msgs/DiagnosticStatus constants).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -166,60 +166,82 @@ def anemometer_status(monitor: WindMonitor, now_ns: int, node_label: str,
     return out.status(status_name(node_label, ANEMOMETER), hardware_id)
 
 
-def vibration_status(entry: StayHealth, node_label: str) -> Status:
-    """The status ``"<node>: <stay> vibration"`` of one stay's accelerometer: the level of
-    its latest window (modal amplitude against the limit, tension against the design),
-    what that window identified, and the input counters. An input that rejects samples,
-    withholds windows or drops them (the node's analysis queue full) is WARN at least."""
-    stats = entry.monitor.stats
+def vibration_status(stay: StayVibration, node_label: str) -> Status:
+    """The status ``"<node>: <stay> vibration"`` of one stay's accelerometers: the stay's
+    level (the latest combination of its accelerometers' windows: modal amplitude against
+    the limit, tension against the design), what each accelerometer's latest window
+    identified, and each one's input counters (keys prefixed with the accelerometer's
+    name when the stay has several). An input that rejects samples, withholds windows or
+    drops them (the node's analysis queue full), or an accelerometer left out of the
+    stay's latest combination (silent, or its windows late), is WARN at least."""
     out = _Builder()
-    if entry.level == Level.NOT_ASSESSED:
-        window = entry.monitor.settings.accumulator.window
+    if stay.level == Level.NOT_ASSESSED:
+        window = stay.sensors[0].monitor.settings.accumulator.window
         out.summary(OK, f"no window analysed yet (one every step after {window:g} s of "
                         "valid samples)")
     else:
-        out.summary(int(entry.level), entry.reason)
-    troubles = [f"{n} {what}" for n, what in (
-        (stats.rejected_total, "samples rejected"), (entry.malformed, "payloads malformed"),
-        (entry.no_clock, "samples before /clock"),
-        (sum(stats.windows_rejected.values()), "windows withheld"),
-        (entry.dropped, "windows dropped (analysis queue full)")) if n]
+        out.summary(int(stay.level), stay.reason)
+    several = len(stay.sensors) > 1
+    troubles = []
+    for entry in stay.sensors:
+        stats = entry.monitor.stats
+        name = f"{entry.sensor}: " if several else ""
+        troubles += [f"{name}{n} {what}" for n, what in (
+            (stats.rejected_total, "samples rejected"),
+            (entry.malformed, "payloads malformed"), (entry.no_clock, "samples before /clock"),
+            (sum(stats.windows_rejected.values()), "windows withheld"),
+            (entry.dropped, "windows dropped (analysis queue full)")) if n]
+        if several and stay.last is not None and entry.sensor not in stay.last[0].sensors:
+            troubles.append(f"{entry.sensor} not in the latest window ("
+                            + ("no samples" if stats.accepted == 0 else
+                               "no window yet" if entry.last is None else
+                               f"its last ended at {entry.last[0].window.end_ns / 1e9:.0f} s")
+                            + ")")
     if troubles:
         out.merge_summary(WARN, ", ".join(troubles))
-    out.add("level", entry.level.name)
-    out.add("accelerometer topic", entry.topic)
-    out.add("accepted samples", str(stats.accepted))
+    out.add("level", stay.level.name)
+    if several:
+        out.add("accelerometers combined", "none" if stay.last is None
+                else ", ".join(stay.last[0].sensors))
+    for entry in stay.sensors:
+        _sensor_values(out, entry, f"{entry.sensor} " if several else "")
+    return out.status(status_name(node_label, f"{stay.name} {VIBRATION}"), stay.topic)
+
+
+def _sensor_values(out: _Builder, entry: StayHealth, prefix: str) -> None:
+    """One accelerometer's input counters and latest window on a vibration status."""
+    stats = entry.monitor.stats
+    out.add(f"{prefix}accelerometer topic", entry.topic)
+    out.add(f"{prefix}accepted samples", str(stats.accepted))
     for reason, count in stats.rejected.items():
-        out.add(f"rejected {reason}", str(count))
-    out.add("malformed payloads", str(entry.malformed))
-    out.add("rejected no_clock", str(entry.no_clock))
-    out.add("gaps", str(stats.gaps))
-    out.add("missing bins", str(stats.missing_bins))
-    out.add("windows analysed", str(stats.windows))
+        out.add(f"{prefix}rejected {reason}", str(count))
+    out.add(f"{prefix}malformed payloads", str(entry.malformed))
+    out.add(f"{prefix}rejected no_clock", str(entry.no_clock))
+    out.add(f"{prefix}gaps", str(stats.gaps))
+    out.add(f"{prefix}missing bins", str(stats.missing_bins))
+    out.add(f"{prefix}windows analysed", str(stats.windows))
     for reason, count in stats.windows_rejected.items():
-        out.add(f"windows withheld {reason}", str(count))
-    out.add("windows dropped", str(entry.dropped))
+        out.add(f"{prefix}windows withheld {reason}", str(count))
+    out.add(f"{prefix}windows dropped", str(entry.dropped))
     if entry.last is not None:
-        result, t_ns = entry.last
+        result, _ = entry.last
         window = result.window
-        out.add("window end [s]", _fmt(window.end_ns / 1e9, 3))
-        out.add("window mean V [m/s]", _fmt(window.speed))
+        out.add(f"{prefix}window end [s]", _fmt(window.end_ns / 1e9, 3))
+        out.add(f"{prefix}window mean V [m/s]", _fmt(window.speed))
         for label, mode in window.modes.items():
-            out.add(f"frequency {label} [Hz]", _fmt(mode.frequency, 5))
-            out.add(f"damping {label} [%]", _fmt(mode.damping_ratio * 100.0, 3))
-            out.add(f"model damping {label} [%]",
+            out.add(f"{prefix}frequency {label} [Hz]", _fmt(mode.frequency, 5))
+            out.add(f"{prefix}damping {label} [%]", _fmt(mode.damping_ratio * 100.0, 3))
+            out.add(f"{prefix}model damping {label} [%]",
                     _fmt(window.model.damping_ratio[label] * 100.0, 3))
-        peak = max((m.amplitude_ratio for m in window.response.modes.values()),
-                   default=math.nan)
-        out.add("peak amplitude / b [-]", _fmt(peak, 4))
-        out.add("amplitude limit / b [-]", _fmt(window.response.limit_ratio, 3))
+        out.add(f"{prefix}peak amplitude / b [-]", _fmt(peak_amplitude(result), 4))
+        out.add(f"{prefix}amplitude limit / b [-]", _fmt(window.response.limit_ratio, 3))
         tension = result.tension
-        out.add("tension [N]", result.tension_reason if tension is None
+        out.add(f"{prefix}tension [N]", result.tension_reason if tension is None
                 else _fmt(tension.tension, 0))
         if tension is not None:
-            out.add("tension change [%]", _fmt(100.0 * tension.tension_change, 3))
-            out.add("tension change sigma [%]", _fmt(100.0 * tension.tension_change_sigma, 3))
-    return out.status(status_name(node_label, f"{entry.name} {VIBRATION}"), entry.topic)
+            out.add(f"{prefix}tension change [%]", _fmt(100.0 * tension.tension_change, 3))
+            out.add(f"{prefix}tension change sigma [%]",
+                    _fmt(100.0 * tension.tension_change_sigma, 3))
 
 
 def statuses(monitor: WindMonitor, now_ns: int, node_label: str,

@@ -42,7 +42,13 @@ def test_params_file_holds_every_parameter_at_its_schema_default():
         flat = {key: value for key, value in stays[name].items() if not isinstance(value, dict)}
         flat |= {f"{parameters.ACCELEROMETER}{key}": value
                  for key, value in stays[name].get("accelerometer", {}).items()}
-        assert set(flat) == set(parameters.STAY_BY_NAME)
+        # The file shows the first accelerometer; the further ones (accelerometer_2.* ...)
+        # are the first one's keys and defaults under another prefix.
+        further = {f"{prefix}{key[len(parameters.ACCELEROMETER):]}": parameters.
+                   STAY_BY_NAME[key].default for key in flat
+                   if key.startswith(parameters.ACCELEROMETER)
+                   for prefix in parameters.SENSOR_PREFIXES[1:]}
+        assert set(flat) | set(further) == set(parameters.STAY_BY_NAME)
         accelerometer = {k: v for k, v in flat.items() if k.startswith("accelerometer.")}
         assert accelerometer == {k: v for k, v in parameters.stay_defaults().items()
                                  if k.startswith("accelerometer.")}

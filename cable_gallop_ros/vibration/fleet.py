@@ -1,18 +1,22 @@
 """Cable health of every stay with an accelerometer: what the node and the replay share.
 
 The node and the offline replay both hold one :class:`FleetHealth`: one
-:class:`.health.StayHealthMonitor` per stay whose ``stays.<stay>.accelerometer.topic``
-is set (built from the stay's own model, its orientation included), and ONE
-:class:`.health.WindHistory` fed with every accepted wind pair of the anemometer.
+:class:`.health.StayHealthMonitor` per accelerometer (``stays.<stay>.accelerometer.topic``
+and the further ``accelerometer_2.topic`` ... that are set; built from the stay's own
+model, its orientation included), a :class:`StayVibration` per stay that combines its
+accelerometers (:func:`combine_windows`), and ONE :class:`.health.WindHistory` fed with
+every accepted wind pair of the anemometer.
 
 A window is *cut* where the sample that completes it is handled (:meth:`FleetHealth.cut`,
 O(1)); the cut fixes the window's samples and its mean wind, so the analysis
 (:meth:`FleetHealth.analyse`, a fraction of a second) can run later on another thread
-and still give the same numbers. Its outputs are :func:`health_values` (one
-std_msgs/Float64 per ``<stay>/<suffix>``, the suffixes of :data:`HEALTH_TOPICS`) and a
-vibration level per stay (:func:`health_level`) whose changes are alerts like the wind
-levels. Times are integer nanoseconds.
-"""
+and still give the same numbers. Each analysed window updates its stay's combination
+(:meth:`FleetHealth.apply`), whose outputs are :func:`combined_values` (one
+std_msgs/Float64 per ``<stay>/<suffix>``, the suffixes of :data:`HEALTH_TOPICS`, plus
+``<stay>/<sensor>/amplitude_ratio`` for a stay with several accelerometers) and a
+vibration level per stay whose changes are alerts like the wind levels. With one
+accelerometer these are exactly :func:`health_values` and :func:`health_level` of its
+window. Times are integer nanoseconds."""
 
 from __future__ import annotations
 
@@ -23,13 +27,15 @@ from typing import TYPE_CHECKING
 
 from ..errors import InputError, UserError
 from ..monitor import Level, LevelChange, StaySpec
-from ..parameters import ACCELEROMETER, NodeParameters
+from ..parameters import ACCELEROMETER, SENSOR_PREFIXES, NodeParameters, sensor_values
 
 # The analysis needs scipy; a node without accelerometers starts without it (the
 # modules are imported where a stay has an accelerometer).
 if TYPE_CHECKING:
     from .health import HealthResult, HealthSettings, StayHealthMonitor, WindowJob
+    from .response import ResponseStatistics
     from .stay import StayModel
+    from .tension import TensionEstimate
 
 #: Per-stay health topics (under ``<stay>/``); "{label}" is each mode of the model (v1,
 #: w1, ...). Units: frequency [Hz], measured_damping [-] (total damping ratio), tension [N]
@@ -40,23 +46,27 @@ HEALTH_TOPICS = ("frequency/{label}", "measured_damping/{label}", "tension",
                  "tension_change", "amplitude_ratio", "observed_onset/{label}")
 #: Suffix of the vibration level changes' names ("<stay>/vibration").
 VIBRATION = "vibration"
+#: Suffix of a further topic of a stay with several accelerometers:
+#: ``<stay>/<sensor>/amplitude_ratio``, each sensor's largest modal amplitude / b [-].
+AMPLITUDE = "amplitude_ratio"
 _LEVELS = {"OK": Level.OK, "WARN": Level.WARN, "ERROR": Level.ERROR}
 
 
-def accelerometer_values(values: dict) -> dict:
-    """The ``accelerometer.*`` parameters of one stay, keys without the prefix."""
-    return {key[len(ACCELEROMETER):]: value for key, value in values.items()
-            if key.startswith(ACCELEROMETER)}
+def accelerometer_values(values: dict, prefix: str = ACCELEROMETER) -> dict:
+    """The parameters of one accelerometer of a stay (``prefix``: ``accelerometer.``,
+    ``accelerometer_2.`` ...), keys without the prefix."""
+    return sensor_values(values, prefix)
 
 
-def health_settings(stay: str, values: dict) -> HealthSettings | None:
-    """The health settings of one stay from its parameters; None without an accelerometer
-    topic.
+def health_settings(stay: str, values: dict, prefix: str = ACCELEROMETER
+                    ) -> HealthSettings | None:
+    """The health settings of one accelerometer of a stay from its parameters; None
+    without a topic.
 
     Raises:
         InputError: one line naming the stay, for values the core refuses together.
     """
-    a = accelerometer_values(values)
+    a = accelerometer_values(values, prefix)
     if not a.get("topic"):
         return None
     from .accumulator import AccumulatorSettings
@@ -73,7 +83,7 @@ def health_settings(stay: str, values: dict) -> HealthSettings | None:
                 max_missing=a["max_missing"], rate_tolerance=a["rate_tolerance"]),
             limits=AcceptanceLimits(amplitude_ratio=a["amplitude_limit_ratio"]))
     except InputError as exc:
-        raise InputError(f"stays.{stay}.accelerometer: {exc}") from None
+        raise InputError(f"stays.{stay}.{prefix.rstrip('.')}: {exc}") from None
 
 
 def health_values(result: HealthResult, labels: tuple[str, ...]) -> list[tuple[str, float]]:
@@ -112,12 +122,20 @@ def health_level(result: HealthResult, tension_tolerance: float) -> tuple[Level,
     """The vibration level of a window and why: the response level (modal amplitude
     against the limit), raised to WARN when the tension differs from the design by more
     than ``tension_tolerance`` [-] and by more than two standard uncertainties."""
-    response = result.window.response
+    return response_level(result.window.response, result.tension, tension_tolerance)
+
+
+def response_level(response: ResponseStatistics, tension: TensionEstimate | None,
+                   tension_tolerance: float, sensor: str = "") -> tuple[Level, str]:
+    """:func:`health_level` of a response and a tension (``sensor``: named in the reason
+    when not "")."""
     level = _LEVELS[response.level]
     worst = response.modes.get(response.worst)
     reason = (f"amplitude {worst.amplitude_ratio:.3f} b ({response.worst}), limit "
               f"{response.limit_ratio:g} b" if worst is not None else "no mode amplitude")
-    t = result.tension
+    if sensor:
+        reason = f"{sensor}: {reason}"
+    t = tension
     if t is not None and abs(t.tension_change) > max(tension_tolerance,
                                                      2.0 * t.tension_change_sigma):
         text = (f"tension {100 * t.tension_change:+.2f} +/- "
@@ -129,21 +147,29 @@ def health_level(result: HealthResult, tension_tolerance: float) -> tuple[Level,
     return level, reason
 
 
+def peak_amplitude(result: HealthResult) -> float:
+    """The largest zero-to-peak modal amplitude / b [-] of a window (nan without modes)."""
+    return max((m.amplitude_ratio for m in result.window.response.modes.values()),
+               default=math.nan)
+
+
 @dataclass
 class StayHealth:
-    """One stay's accelerometer and its health monitor.
+    """One accelerometer of a stay and its health monitor.
 
     Attributes:
-        name: the stay; topic: its accelerometer topic as configured.
-        monitor: the stay's health monitor.
+        name: the stay; topic: the accelerometer's topic as configured.
+        monitor: the accelerometer's health monitor (its position and axis map).
         tension_tolerance: see :func:`health_level`.
-        level: the vibration level (NOT_ASSESSED until the first window).
+        level: the vibration level of this accelerometer's windows alone (NOT_ASSESSED
+            until the first window); the stay's is :attr:`StayVibration.level`.
         reason: why that level.
         worst: the worst level of any window so far (NOT_ASSESSED before the first).
         last: the latest window's result and the log time [ns] of the sample that cut it.
         malformed: Imu payloads that could not be decoded.
         no_clock: messages that came while the node's sim-time clock still read 0.
         dropped: windows cut but not analysed (the node's analysis queue was full).
+        sensor: which accelerometer of the stay: "accelerometer", "accelerometer_2", ...
     """
 
     name: str
@@ -157,46 +183,233 @@ class StayHealth:
     malformed: int = 0
     no_clock: int = 0
     dropped: int = 0
+    sensor: str = ACCELEROMETER.rstrip(".")
 
     @property
     def labels(self) -> tuple[str, ...]:
         """The modes of the stay's model."""
         return tuple(self.monitor.stay.labels)
 
+    @property
+    def key(self) -> str:
+        """``<stay>/<sensor>``: unique in the fleet."""
+        return f"{self.name}/{self.sensor}"
+
+
+def _pool(pairs: list[tuple[float, float]]) -> tuple[float, float]:
+    """One value [any unit] and its standard uncertainty from the sensors' (value, sigma):
+    the one finite value as it is; several by inverse-variance weighting
+    (:func:`.health.combine`), their plain mean (sigma nan) when no sigma is usable."""
+    pairs = [(v, s) for v, s in pairs if math.isfinite(v)]
+    if len(pairs) <= 1:
+        return pairs[0] if pairs else (math.nan, math.nan)
+    from .health import combine
+
+    value, sigma = combine([v for v, _ in pairs], [s for _, s in pairs])
+    if math.isfinite(value):
+        return value, sigma
+    return float(sum(v for v, _ in pairs) / len(pairs)), math.nan
+
+
+@dataclass(frozen=True)
+class CombinedWindow:
+    """What a stay's accelerometers tell together about one window (see
+    :meth:`FleetHealth.apply`).
+
+    Attributes:
+        end_ns: end of the window that was just analysed [ns].
+        sensors: the accelerometers combined (in configured order): the ones whose latest
+            window ends within half a step of ``end_ns``.
+        frequency, damping: {mode: (value, sigma)}: frequency [Hz] and total damping ratio
+            [-] pooled over the sensors that identified the mode (:func:`_pool`).
+        onset: {mode: (V0 [m/s], sigma)} pooled over the sensors' damping trends.
+        tension: from the pooled out-of-plane frequencies, or None; tension_reason: why
+            none ("" when there is one).
+        amplitude: {sensor: largest modal amplitude / b [-]}; the stay's is the largest.
+        level, reason: the stay's vibration level: the worst sensor's response level,
+            raised to WARN by the pooled tension (:func:`response_level`).
+    """
+
+    end_ns: int
+    sensors: tuple[str, ...]
+    frequency: dict[str, tuple[float, float]]
+    damping: dict[str, tuple[float, float]]
+    onset: dict[str, tuple[float, float]]
+    tension: TensionEstimate | None
+    tension_reason: str
+    amplitude: dict[str, float]
+    level: Level
+    reason: str
+
+
+def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
+                    tension_tolerance: float) -> CombinedWindow:
+    """Combine the latest windows of a stay's accelerometers, ``results``: (sensor,
+    result) in configured order.
+
+    Per mode the frequency and the damping are pooled (inverse-variance) over the sensors
+    that identified it. The tension is inverted once from the pooled out-of-plane
+    frequencies: they are one property of the stay measured several times, and the
+    inversion's consistency check (one tension for every mode) then sees the best
+    estimate of each; with one sensor it is that sensor's own tension. No tension while
+    any sensor's window may hold galloping (:func:`.health.galloping_reason`). The level
+    is the worst sensor's response level, then the pooled tension's.
+    """
+    from .health import checked_tension, galloping_reason
+
+    labels = tuple(stay.labels)
+    windows = [(name, r.window) for name, r in results]
+    frequency = {k: _pool([(w.modes[k].frequency, w.modes[k].frequency_sigma)
+                           for _, w in windows if w.modes[k].identified]) for k in labels}
+    damping = {k: _pool([(w.modes[k].damping_ratio, w.modes[k].damping_sigma)
+                         for _, w in windows if w.modes[k].identified]) for k in labels}
+    onset = {}
+    for k in labels:
+        found = [r.onsets.get(k) for _, r in results]
+        onset[k] = _pool([(o.speed, o.sigma) for o in found if o is not None and not o.reason])
+    if len(results) == 1:
+        tension, reason = results[0][1].tension, results[0][1].tension_reason
+    else:
+        reason = next((why for why in (galloping_reason(w) for _, w in windows) if why), "")
+        tension = None
+        if not reason:
+            wanted = {k: v for k, v in frequency.items()
+                      if k.startswith("w") and math.isfinite(v[0])}
+            tension, reason = checked_tension(stay, {k: v[0] for k, v in wanted.items()},
+                                              {k: v[1] for k, v in wanted.items()})
+    named = len(results) > 1
+    levels = [response_level(r.window.response, None, tension_tolerance,
+                             name if named else "") for name, r in results]
+    worst = max(range(len(levels)), key=lambda i: int(levels[i][0]))
+    level, why = response_level(results[worst][1].window.response, tension,
+                                tension_tolerance, results[worst][0] if named else "")
+    return CombinedWindow(max(w.end_ns for _, w in windows),
+                          tuple(name for name, _ in results), frequency, damping, onset,
+                          tension, reason, {name: peak_amplitude(r) for name, r in results},
+                          level, why)
+
+
+def combined_values(combined: CombinedWindow, labels: tuple[str, ...],
+                    per_sensor: bool) -> list[tuple[str, float]]:
+    """(topic suffix, value) of a stay's combined window, in :data:`HEALTH_TOPICS` order,
+    then (``per_sensor``: the stay has several accelerometers) each combined sensor's
+    ``<sensor>/amplitude_ratio``. Only finite numbers (see :func:`health_values`)."""
+    tension = combined.tension
+    out: list[tuple[str, float]] = []
+    for pattern in HEALTH_TOPICS:
+        if "{label}" in pattern:
+            source = (combined.frequency if pattern.startswith("frequency") else
+                      combined.damping if pattern.startswith("measured_damping")
+                      else combined.onset)
+            out.extend((pattern.format(label=k), source[k][0]) for k in labels)
+        elif pattern == "tension":
+            out.append((pattern, math.nan if tension is None else tension.tension))
+        elif pattern == "tension_change":
+            out.append((pattern, math.nan if tension is None else tension.tension_change))
+        else:
+            out.append((pattern, max(combined.amplitude.values(), default=math.nan)))
+    if per_sensor:
+        out.extend((f"{name}/{AMPLITUDE}", value) for name, value in combined.amplitude.items())
+    return [(suffix, float(value)) for suffix, value in out if math.isfinite(value)]
+
+
+@dataclass
+class StayVibration:
+    """A stay's accelerometers (one or more) and their combined health.
+
+    Attributes:
+        name: the stay; sensors: its accelerometers in configured order.
+        tension_tolerance: see :func:`health_level` (the first accelerometer's).
+        level, reason: the stay's vibration level (NOT_ASSESSED until the first window)
+            and why; worst: the worst so far.
+        last: the latest combination and the log time [ns] of the sample that cut it.
+    """
+
+    name: str
+    sensors: list[StayHealth]
+    tension_tolerance: float
+    level: Level = Level.NOT_ASSESSED
+    reason: str = "no window analysed yet"
+    worst: Level = Level.NOT_ASSESSED
+    last: tuple[CombinedWindow, int] | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The modes of the stay's model."""
+        return self.sensors[0].labels
+
+    @property
+    def topic(self) -> str:
+        """The first accelerometer's topic."""
+        return self.sensors[0].topic
+
+    def topics(self) -> list[str]:
+        """Every health topic suffix of the stay (under ``<stay>/``)."""
+        out = [pattern.format(label=label) for pattern in HEALTH_TOPICS
+               for label in (self.labels if "{label}" in pattern else ("",))]
+        if len(self.sensors) > 1:
+            out.extend(f"{s.sensor}/{AMPLITUDE}" for s in self.sensors)
+        return out
+
 
 class FleetHealth:
     """The health monitors of every stay with an accelerometer (see the module doc).
 
+    Each accelerometer (``stays.<stay>.accelerometer.*``, ``accelerometer_2.*`` ...) has
+    its own monitor (:attr:`sensors`, a :class:`StayHealth` each); each stay with one has a
+    :class:`StayVibration` (:attr:`stays`) that combines them.
+
     Args:
         stays: the monitored stays (their models and orientations).
-        params: the node's parameters (the stays' ``accelerometer.*``).
+        params: the node's parameters (the stays' accelerometers).
         log: optional callable(str) told of each model built.
 
     Raises:
-        InputError: a stay's accelerometer settings or model cannot be used (one line).
+        InputError: an accelerometer's settings or a model cannot be used, or two stays'
+            accelerometers share a topic (one line).
     """
 
     def __init__(self, stays: list[StaySpec], params: NodeParameters, log=None) -> None:
-        self.stays: list[StayHealth] = []
+        self.stays: list[StayVibration] = []
+        self.sensors: list[StayHealth] = []
         self.wind = None
         models: dict[tuple[str, float], StayModel] = {}
-        configured = [(stay, accelerometer_values(params.stays.get(stay.name, {})),
-                       health_settings(stay.name, params.stays.get(stay.name, {})))
-                      for stay in stays]
-        configured = [item for item in configured if item[2] is not None]
+        configured = []
+        for stay in stays:
+            values = params.stays.get(stay.name, {})
+            for prefix in SENSOR_PREFIXES:
+                settings = health_settings(stay.name, values, prefix)
+                if settings is not None:
+                    configured.append((stay, prefix, accelerometer_values(values, prefix),
+                                       settings))
         if not configured:
             return
         from .health import StayHealthMonitor, WindHistory
 
+        seen: dict[str, str] = {}
+        for stay, prefix, values, _ in configured:
+            label = f"stays.{stay.name}.{prefix}topic"
+            if values["topic"] in seen:
+                raise InputError(f"{label} = {values['topic']!r} is also "
+                                 f"{seen[values['topic']]}: each accelerometer needs its "
+                                 "own topic")
+            seen[values["topic"]] = label
         #: One history of the anemometer's wind for every stay, as long as the longest
         #: window (plus a bin at each end).
-        self.wind = WindHistory(max([s.accumulator.window for _, _, s in configured],
+        self.wind = WindHistory(max([s.accumulator.window for *_, s in configured],
                                     default=1.0))
-        for stay, values, settings in configured:
+        by_stay: dict[str, StayVibration] = {}
+        for stay, prefix, values, settings in configured:
             model = self._model(stay, models, log)
-            self.stays.append(StayHealth(stay.name, values["topic"],
-                                         StayHealthMonitor(model, settings, self.wind),
-                                         values["tension_tolerance"]))
+            entry = StayHealth(stay.name, values["topic"],
+                               StayHealthMonitor(model, settings, self.wind),
+                               values["tension_tolerance"], sensor=prefix.rstrip("."))
+            self.sensors.append(entry)
+            if stay.name not in by_stay:
+                by_stay[stay.name] = StayVibration(stay.name, [], entry.tension_tolerance)
+                self.stays.append(by_stay[stay.name])
+            by_stay[stay.name].sensors.append(entry)
+        self._stay_of = {entry.key: by_stay[entry.name] for entry in self.sensors}
 
     @staticmethod
     def _model(stay: StaySpec, models: dict, log) -> StayModel:
@@ -221,6 +434,10 @@ class FleetHealth:
     def __bool__(self) -> bool:
         return bool(self.stays)
 
+    def stay_of(self, entry: StayHealth) -> StayVibration:
+        """The stay an accelerometer belongs to."""
+        return self._stay_of[entry.key]
+
     def on_wind(self, t_ns: int, speed: float, direction_deg: float) -> None:
         """One accepted wind pair: reference speed V [m/s], direction [deg, from]."""
         if self.wind is not None:
@@ -236,18 +453,33 @@ class FleetHealth:
         """Analyse a window (any thread; the jobs of one stay in the order they were cut)."""
         return entry.monitor.analyse(job)
 
-    def apply(self, entry: StayHealth, result: HealthResult, t_ns: int) -> LevelChange | None:
-        """Take a window's result, cut by the sample logged at ``t_ns``: the stay's latest
-        result and level; the level change, if any."""
+    def apply(self, entry: StayHealth, result: HealthResult, t_ns: int
+              ) -> tuple[StayVibration, CombinedWindow, LevelChange | None]:
+        """Take a window's result of the accelerometer ``entry``, cut by the sample logged
+        at ``t_ns``: the accelerometer's latest result and own level, then the stay's
+        combination of every accelerometer whose latest window ends within half a step of
+        this one (a silent accelerometer drops out; it never holds the others back), the
+        stay's level; returns the stay, the combination and the level change, if any."""
         entry.last = (result, t_ns)
-        level, reason = health_level(result, entry.tension_tolerance)
-        previous, entry.reason = entry.level, reason
+        level, entry.reason = health_level(result, entry.tension_tolerance)
+        entry.level = level
         if entry.worst == Level.NOT_ASSESSED or level > entry.worst:
             entry.worst = level
-        if level == previous:
-            return None
-        entry.level = level
-        return LevelChange(t_ns, f"{entry.name}/{VIBRATION}", previous, level, reason)
+        stay = self.stay_of(entry)
+        end_ns = result.window.end_ns
+        half_step = int(entry.monitor.settings.accumulator.step * 5e8)
+        current = [(s.sensor, s.last[0]) for s in stay.sensors if s.last is not None
+                   and abs(s.last[0].window.end_ns - end_ns) <= half_step]
+        combined = combine_windows(entry.monitor.stay, current, stay.tension_tolerance)
+        stay.last = (combined, t_ns)
+        previous, stay.reason = stay.level, combined.reason
+        if stay.worst == Level.NOT_ASSESSED or combined.level > stay.worst:
+            stay.worst = combined.level
+        if combined.level == previous:
+            return stay, combined, None
+        stay.level = combined.level
+        return stay, combined, LevelChange(t_ns, f"{stay.name}/{VIBRATION}", previous,
+                                           combined.level, combined.reason)
 
     def levels(self) -> dict[str, str]:
         """{stay: vibration level name} of the stays with an accelerometer."""

@@ -190,8 +190,16 @@ def simulate_recipe(recipe: VibrationRecipe) -> tuple[StayModel, SimulationResul
 
 
 def write_vibration_bag(path: str | Path, recipe: VibrationRecipe, command: str = "",
-                        result: SimulationResult | None = None) -> SimulationResult:
+                        result: SimulationResult | None = None,
+                        more: tuple[tuple[str, SimulationResult], ...] = ()
+                        ) -> SimulationResult:
     """Simulate ``recipe`` (unless ``result`` is given) and write its MCAP bag.
+
+    Args:
+        more: further accelerometers on the same stay: (topic, the recipe simulated with
+            that sensor: :func:`simulate_recipe` of ``dataclasses.replace(recipe,
+            sensor=...)``, the same wind and seed, so the same cable motion seen at
+            another s/l), written beside the first at the same sample times.
 
     Returns:
         The simulation result.
@@ -210,6 +218,10 @@ def write_vibration_bag(path: str | Path, recipe: VibrationRecipe, command: str 
         speed = bag.channel(SPEED_TOPIC, FLOAT64, "sensor")
         direction = bag.channel(DIRECTION_TOPIC, FLOAT64, "sensor")
         accel = bag.channel(recipe.accel_topic, IMU_TYPE, "sensor")
+        others = [(bag.channel(topic, IMU_TYPE, "sensor"), other.readings.T)
+                  for topic, other in more]
+        if any(len(readings) != len(result.readings.T) for _, readings in others):
+            raise InputError("further accelerometers must have the first one's samples")
         wind_ns = start_ns + np.round(result.wind_times * 1e9).astype(np.int64)
         sample_ns = start_ns + np.round(result.sample_times * 1e9).astype(np.int64)
         j = 0
@@ -224,6 +236,9 @@ def write_vibration_bag(path: str | Path, recipe: VibrationRecipe, command: str 
                 j += 1
             bag.write(accel, int(t_ns), encode_imu(int(t_ns), sensor.frame_id, readings[k],
                                                    variance))
+            for channel, values in others:
+                bag.write(channel, int(t_ns), encode_imu(int(t_ns), sensor.frame_id,
+                                                         values[k], variance))
     return result
 
 
