@@ -201,8 +201,15 @@ def vibration_status(stay: StayVibration, node_label: str) -> Status:
         out.merge_summary(WARN, ", ".join(troubles))
     out.add("level", stay.level.name)
     if several:
-        out.add("accelerometers combined", "none" if stay.last is None
-                else ", ".join(stay.last[0].sensors))
+        combined = None if stay.last is None else stay.last[0]
+        out.add("accelerometers combined", "none" if combined is None
+                else ", ".join(combined.sensors))
+        if combined is not None:
+            for label, (f, sigma) in combined.frequency.items():
+                out.add(f"combined frequency {label} [Hz]", _fmt(f, 5))
+                out.add(f"combined frequency sigma {label} [Hz]", _fmt(sigma, 5))
+            out.add("combined tension [N]", combined.tension_reason
+                    if combined.tension is None else _fmt(combined.tension.tension, 0))
     for entry in stay.sensors:
         _sensor_values(out, entry, f"{entry.sensor} " if several else "")
     return out.status(status_name(node_label, f"{stay.name} {VIBRATION}"), stay.topic)

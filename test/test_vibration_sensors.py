@@ -270,6 +270,10 @@ def test_a_silent_sensor_holds_nothing_back_and_is_named_on_the_status(two_senso
     assert "accelerometer_2 not in the latest window (no samples)" in status.message
     assert status.level == b"\x01"  # WARN
     assert values["accelerometers combined"] == "accelerometer"
+    for label in ("v1", "v2", "w1", "w2"):  # the one sensor's, as pooled
+        assert values[f"combined frequency {label} [Hz]"] == values[
+            f"accelerometer frequency {label} [Hz]"]
+    assert values["combined tension [N]"] == values["accelerometer tension [N]"]
     assert values["accelerometer_2 accepted samples"] == "0"
     assert int(values["accelerometer accepted samples"]) == 2401
 
