@@ -213,23 +213,50 @@ def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:
         statuses: (level, name, message, hardware_id, [(key, value), ...]) each, in the
             field order of DiagnosticStatus (e.g. :class:`status.Status`).
     """
-    out = _CdrWriter()
+    # One pass into a bytearray, each string's length and bytes cached: an array of a
+    # thousand stays holds tens of thousands of strings, most of them repeated (keys,
+    # names, levels), and the node builds it every diagnostics period on the thread that
+    # serves the wind (in process, 272 stays: 3.8 ms with the writer, 1.9 ms this way).
+    out = bytearray(_CDR_LE)
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    out.int32(sec)
-    out.uint32(nanosec)
-    out.string("")
     statuses = list(statuses)
-    out.uint32(len(statuses))
+    out += struct.pack("<iII", sec, nanosec, 1)  # stamp, frame_id "" (length 1: the NUL)
+    out += b"\x00\x00\x00\x00"  # its NUL and padding to 4
+    out += struct.pack("<I", len(statuses))
+    if len(_STRINGS) > _STRING_CACHE:
+        _STRINGS.clear()  # numbers change: refilled with what repeats
+    cache = _STRINGS
+    pack_byte, pack_count = _BYTE.pack, _COUNT.pack
+
+    def put(text: str) -> None:
+        body = cache.get(text)
+        if body is None:
+            raw = text.encode("utf-8")
+            body = cache[text] = pack_count(len(raw) + 1) + raw + b"\x00"
+        pad = -(len(out) - 4) % 4
+        if pad:
+            out.extend(_PADS[pad])
+        out.extend(body)
+
     for level, name, message, hardware_id, values in statuses:
-        out.uint8(level)
-        out.string(name)
-        out.string(message)
-        out.string(hardware_id)
-        out.uint32(len(values))
+        out.extend(pack_byte(level))  # a byte needs no alignment
+        put(name)
+        put(message)
+        put(hardware_id)
+        pad = -(len(out) - 4) % 4
+        if pad:
+            out.extend(_PADS[pad])
+        out.extend(pack_count(len(values)))
         for key, value in values:
-            out.string(key)
-            out.string(value)
-    return out.data()
+            put(key)
+            put(value)
+    return bytes(out)
+
+
+_BYTE, _COUNT = struct.Struct("<B"), struct.Struct("<I")
+_PADS = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+_STRINGS: dict[str, bytes] = {}  # the encoded strings of /diagnostics, shared by calls
+_STRING_CACHE = 50_000  # entries at most
 
 
 def _stamp(stamp_ns: int) -> tuple[int, int]:

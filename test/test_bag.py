@@ -1232,3 +1232,28 @@ def test_a_bag_without_a_readable_channel_names_its_damage(tmp_path, model_path,
                      else data[:3000])
     result = run_cli("replay", path, "--model", model_path)
     assert_one_error_line(result, f"{damage}.mcap", "no readable channel", *words)
+
+
+def test_diagnostic_array_cdr_equals_rclpy_serialization_with_repeated_strings():
+    """The node's /diagnostics encoder (one pass, strings cached across calls) gives the
+    message rclpy reads back and the length rclpy serializes (rclpy leaves its padding
+    bytes uninitialised, ours are zero), at every alignment, the second time too."""
+    diagnostic_msgs = pytest.importorskip("diagnostic_msgs.msg")
+    serialization = pytest.importorskip("rclpy.serialization")
+    texts = ["", "a", "ab", "abc", "abcd", "é", "€ 1.250", "stay0001: margin", "x" * 37]
+    statuses = [(k % 4, texts[k % 9], texts[(k + 3) % 9], texts[(2 * k) % 9],
+                 [(texts[(k + j) % 9], texts[(k * j) % 9]) for j in range(k % 5)])
+                for k in range(40)]
+    for stamp_ns in (0, 1_765_000_000_123_456_789, -1_500_000_000):
+        array = diagnostic_msgs.DiagnosticArray()
+        array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        array.status = [diagnostic_msgs.DiagnosticStatus(
+            level=bytes([level]), name=name, message=message, hardware_id=hardware_id,
+            values=[diagnostic_msgs.KeyValue(key=key, value=value) for key, value in values])
+            for level, name, message, hardware_id, values in statuses]
+        size = len(serialization.serialize_message(array))
+        for _ in range(2):
+            data = bag.encode_diagnostic_array(stamp_ns, statuses)
+            assert len(data) == size
+            assert serialization.deserialize_message(
+                data, diagnostic_msgs.DiagnosticArray) == array
