@@ -439,7 +439,16 @@ def test_a_burst_loses_no_sample_silently(ros_env, model_path, tmp_path, probe):
                         int(transport["received direction messages"]))
             return sum(received) + int(transport["lost (sequence gaps)"]) == 2 * pairs
 
-        assert probe.spin_until(accounted, timeout=10.0), (pairs, node.values("input transport"))
+        for _ in range(3):
+            if probe.spin_until(accounted, timeout=10.0):
+                break
+            # The last message sent may itself be lost (best effort under load): nothing
+            # after it shows the gap. A few more slow pairs make such a loss a gap.
+            for _ in range(5):
+                wind.send(SPEED, DIRECTION)
+                pairs += 1
+                probe.spin_for(0.02)
+        assert accounted(), (pairs, node.values("input transport"))
         transport = node.values("input transport")
         print(f"burst of {pairs} pairs: {transport}")
         assert int(transport["lost (sequence gaps)"]) > 0  # the queue did overflow
