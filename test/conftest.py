@@ -128,3 +128,17 @@ def table_reader():
 
     read.damping = damping
     return read
+
+
+@pytest.fixture()
+def probe(ros_env, request):
+    """A probe node (ros_helpers.Probe) on the module's private graph (its ``ros_env``
+    fixture), named after the module and the test, closed after the test."""
+    import ros_helpers as rh
+
+    module = request.module.__name__.removeprefix("test_")
+    p = rh.Probe(f"{module}_{request.node.name.split('[')[0]}")
+    try:
+        yield p
+    finally:
+        p.close()

@@ -23,12 +23,17 @@ import stat
 from datetime import timedelta
 from pathlib import Path
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 
 from cable_gallop_ros.errors import UserError
 
+REPO_ROOT = Path(__file__).resolve().parent.parent
+#: Every property module's ``pytestmark``: a numpy warning is garbage computed from an
+#: input that should have been refused.
+NUMPY_WARNINGS_FAIL = pytest.mark.filterwarnings("error::RuntimeWarning")
 SCALE = float(os.environ.get("CABLE_GALLOP_PROPERTY_SCALE", "1"))
 MAX_MESSAGE_CHARS = 2000  # a "clear error" is a line a person reads, not a dump
 

@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -205,6 +206,28 @@ def record_floats(probe: Probe, topic: str) -> list[float]:
     from std_msgs.msg import Float64
 
     return probe.record(Float64, topic, 50, convert=lambda msg: msg.data)
+
+
+def play_under_sim_time(probe: Probe, bag: Path, remap: dict[str, str], until,
+                        rate: float = 100.0, clock_rate: float = 200.0) -> None:
+    """Play ``bag`` into the graph (with /clock, ``rate`` times real time) from a thread
+    while ``probe`` spins; then spin until ``until()`` holds (at most 10 s: a node's last
+    outputs may come from a worker shortly after the last sample) and 1 s more. The
+    player is stopped whatever happens."""
+    from cable_gallop_ros.ros_tools import play_bag
+
+    stop = threading.Event()
+    player = threading.Thread(target=lambda: play_bag(
+        bag, rate=rate, clock_rate=clock_rate, remap=remap, should_stop=stop.is_set),
+        daemon=True)
+    player.start()
+    try:
+        probe.spin_until(lambda: not player.is_alive(), 60.0)
+        probe.spin_until(until, 10.0)
+        probe.spin_for(1.0)
+    finally:
+        stop.set()
+        player.join(timeout=10.0)
 
 
 def wait_until_up(probe: Probe, node: NodeProcess, namespace: str,

@@ -42,15 +42,6 @@ def ros_env():
         yield env
 
 
-@pytest.fixture()
-def probe(ros_env, request):
-    p = rh.Probe(f"faults_{request.node.name.split('[')[0]}")
-    try:
-        yield p
-    finally:
-        p.close()
-
-
 class Monitor:
     """A gallop_monitor process in its own namespace, with its /diagnostics log."""
 

@@ -126,15 +126,6 @@ def two_stays(ros_env, model_path, tmp_path_factory):
         node.process.stop()
 
 
-@pytest.fixture()
-def probe(ros_env, request):
-    p = rh.Probe(f"probe_{request.node.name.split('[')[0]}")
-    try:
-        yield p
-    finally:
-        p.close()
-
-
 def measure(probe, node: RunningNode, speed, direction, stay=STAY, topics=FLOAT_TOPICS,
             msg_type=None, count=3) -> dict[str, float]:
     """Publish a constant wind until every topic gave ``count`` messages; the last values."""

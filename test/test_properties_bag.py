@@ -33,7 +33,9 @@ import yaml
 from hypothesis import event, given
 from hypothesis import strategies as st
 from property_support import (
+    NUMPY_WARNINGS_FAIL,
     RAW_YAML_VALUES,
+    REPO_ROOT,
     Labelled,
     apply_mutations,
     assert_clear_error,
@@ -61,10 +63,8 @@ from cable_gallop_ros.errors import UserError
 from cable_gallop_ros.monitor import REJECT_REASONS
 from cable_gallop_ros.replay import replay_bag, replay_setup
 
-# A numpy warning is garbage computed from an input that should have been refused.
-pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+pytestmark = NUMPY_WARNINGS_FAIL
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 BAGS = REPO_ROOT / "bags"
 F64 = "std_msgs/msg/Float64"
 T0 = 1_767_225_600 * 10**9  # 2026-01-01T00:00:00Z [ns]

@@ -20,7 +20,9 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 from property_support import (
+    NUMPY_WARNINGS_FAIL,
     RAW_YAML_VALUES,
+    REPO_ROOT,
     Raw,
     apply_mutations,
     assert_clear_error,
@@ -35,10 +37,8 @@ from property_support import (
 
 from cable_gallop_ros import config, files
 
-# A numpy warning is garbage computed from an input that should have been refused.
-pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+pytestmark = NUMPY_WARNINGS_FAIL
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIG = REPO_ROOT / "config"
 # The shipped files, laid out as in config/ so that the cable's relative aero paths hold.
 FILES = {

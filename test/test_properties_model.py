@@ -24,6 +24,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 from property_support import (
+    NUMPY_WARNINGS_FAIL,
     Labelled,
     Raw,
     apply_mutations,
@@ -41,8 +42,7 @@ from cable_gallop_ros import cli, model_file
 from cable_gallop_ros.margin import MarginEvaluator
 from cable_gallop_ros.mechanics.angles import TWO_PI
 
-# A numpy warning is garbage computed from an input that should have been refused.
-pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+pytestmark = NUMPY_WARNINGS_FAIL
 
 SECONDS = 20.0
 

@@ -21,7 +21,7 @@ import math
 import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
-from property_support import property_settings, time_limit
+from property_support import NUMPY_WARNINGS_FAIL, property_settings, time_limit
 
 from cable_gallop_ros import parameters
 from cable_gallop_ros.margin import MarginEvaluator
@@ -37,8 +37,7 @@ from cable_gallop_ros.monitor import (
 )
 from cable_gallop_ros.session import MonitorSession
 
-# A numpy warning is garbage computed from an input that should have been refused.
-pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+pytestmark = NUMPY_WARNINGS_FAIL
 
 T0 = 1_767_225_600 * NS_PER_S
 DIAGNOSTIC_LEVELS = {0, 1, 2, 3}

@@ -19,7 +19,9 @@ import yaml
 from hypothesis import event, given
 from hypothesis import strategies as st
 from property_support import (
+    NUMPY_WARNINGS_FAIL,
     RAW_YAML_VALUES,
+    REPO_ROOT,
     Labelled,
     apply_mutations,
     assert_clear_error,
@@ -38,10 +40,8 @@ from cable_gallop_ros.monitor import MonitorSettings
 from cable_gallop_ros.parameters import ParameterError
 from cable_gallop_ros.replay import replay_setup
 
-# A numpy warning is garbage computed from an input that should have been refused.
-pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+pytestmark = NUMPY_WARNINGS_FAIL
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 MONITOR_YAML = REPO_ROOT / "config" / "monitor.yaml"
 SECONDS = 10.0
 NAMES = sorted(p.name for p in parameters.SCHEMA)

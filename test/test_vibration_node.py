@@ -245,8 +245,6 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
 
-    from cable_gallop_ros.ros_tools import play_bag
-
     ns = f"/vn{os.getpid()}"
     bag = first_seconds(BAGS / "vibration_calm.mcap", tmp_path / "calm_20min.mcap", 1200.0)
     recording = tmp_path / "node.mcap"
@@ -260,22 +258,13 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     probe = rh.Probe("probe_vibration")
     amplitudes = rh.record_floats(probe, f"{ns}/{STAY}/amplitude_ratio")
     alerts = rh.record_alerts(probe, ns)
-    stop = threading.Event()
     remap = {"/wind/speed": f"{ns}/wind/speed", "/wind/direction": f"{ns}/wind/direction",
              f"/{STAY}/accel": f"{ns}/{STAY}/accel"}
     try:
         assert probe.spin_until(lambda: bool(alerts), rh.STARTUP_TIMEOUT), node.output()
         assert "vibration" in alerts[-1]  # the initial state names the accelerometer stays
-        player = threading.Thread(target=lambda: play_bag(
-            bag, rate=100.0, clock_rate=200.0, remap=remap, should_stop=stop.is_set),
-            daemon=True)
-        player.start()
-        probe.spin_until(lambda: not player.is_alive(), 60.0)
-        # The last window's analysis comes from the worker shortly after the last sample.
-        probe.spin_until(lambda: len(amplitudes) >= 6, 10.0)
-        probe.spin_for(1.0)
+        rh.play_under_sim_time(probe, bag, remap, lambda: len(amplitudes) >= 6)
     finally:
-        stop.set()
         probe.close()
         rc, _ = node.stop()
     assert rc == 0, node.output()

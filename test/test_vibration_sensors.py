@@ -12,7 +12,6 @@ import dataclasses
 import math
 import os
 import struct
-import threading
 from collections import defaultdict
 from pathlib import Path
 
@@ -291,8 +290,6 @@ def ros_env():
 
 def test_live_node_with_two_sensors_and_its_offline_replay_agree_bit_for_bit(
         two_sensors, ros_env, tmp_path):
-    from cable_gallop_ros.ros_tools import play_bag
-
     _, _, _, bag = two_sensors
     ns = f"/vm{os.getpid()}"
     recording = tmp_path / "node.mcap"
@@ -308,21 +305,13 @@ def test_live_node_with_two_sensors_and_its_offline_replay_agree_bit_for_bit(
     probe = rh.Probe("probe_two_sensors")
     second = rh.record_floats(probe, f"{ns}/{STAY}/accelerometer_2/amplitude_ratio")
     alerts = rh.record_alerts(probe, ns)
-    stop = threading.Event()
     remap = {"/wind/speed": f"{ns}/wind/speed", "/wind/direction": f"{ns}/wind/direction",
              f"/{STAY}/accel": f"{ns}/{STAY}/accel",
              SECOND["topic"]: f"{ns}/{STAY}/accel_2"}
     try:
         assert probe.spin_until(lambda: bool(alerts), rh.STARTUP_TIMEOUT), node.output()
-        player = threading.Thread(target=lambda: play_bag(
-            bag, rate=100.0, clock_rate=200.0, remap=remap, should_stop=stop.is_set),
-            daemon=True)
-        player.start()
-        probe.spin_until(lambda: not player.is_alive(), 60.0)
-        probe.spin_until(lambda: len(second) >= 6, 10.0)
-        probe.spin_for(1.0)
+        rh.play_under_sim_time(probe, bag, remap, lambda: len(second) >= 6)
     finally:
-        stop.set()
         probe.close()
         rc, _ = node.stop()
     assert rc == 0, node.output()
