@@ -457,3 +457,56 @@ def test_a_burst_loses_no_sample_silently(ros_env, model_path, tmp_path, probe):
     finally:
         returncode, seconds = node.stop()
     assert_clean_exit(returncode, seconds, node.process.output())
+
+
+def test_at_1000_hz_each_speed_is_paired_with_its_own_direction(ros_env, model_path, tmp_path,
+                                                                probe):
+    """Pairs sent at 1000 Hz, directions alternating between two values and each speed
+    naming its pair: every fleet message (window 0: one pair) shows the direction sent
+    with its speed. Taking the backlog topic by topic paired 77 of 1999 speeds with the
+    neighbouring direction; the node now takes it in receive order. A lost direction may
+    pair its speed with the one before, so mismatches are bounded by the directions lost."""
+    from std_msgs.msg import Float64MultiArray
+
+    from cable_gallop_ros.monitor import FLEET_FIELDS, FLEET_TOPIC
+
+    node = Monitor(ros_env, tmp_path, "pairing", model_path, probe, window=0.0,
+                   output_rate=0.0, max_input_rate=10000.0, input_queue_depth=1000)
+    fleet = probe.record(Float64MultiArray, f"{node.namespace}/{FLEET_TOPIC}", qos=5000)
+    column = {name: k for k, name in enumerate(FLEET_FIELDS)}
+    directions = (45.0, 60.0)
+    count = 2000
+    try:
+        rh.wait_until_up(probe, node.process, node.namespace)
+        wind = rh.Wind(probe, node.namespace)
+        start = time.monotonic()
+        for k in range(count):
+            while time.monotonic() < start + k * 1e-3:  # 1000 Hz
+                pass
+            wind.send(SPEED + 1e-6 * k, directions[k % 2])
+        probe.spin_until(lambda: len(fleet) >= count, timeout=10.0)
+        probe.spin_for(1.0)
+        transport = node.values("input transport")
+    finally:
+        returncode, seconds = node.stop()
+    assert_clean_exit(returncode, seconds, node.process.output())
+    beta_by_parity: dict[int, set[float]] = {0: set(), 1: set()}
+    pairs = []
+    for msg in fleet:
+        row = msg.data[:len(FLEET_FIELDS)]
+        speed = row[column["critical_speed"]] - row[column["margin"]]
+        k = round((speed - SPEED) / 1e-6)
+        if 0 <= k < count:
+            pairs.append((k, round(row[column["beta"]], 9)))
+    assert len(pairs) > count // 2, (len(fleet), transport)
+    for k, beta in pairs:
+        beta_by_parity[k % 2].add(beta)
+    # The beta that most pairs of each parity show is that direction's; the others are
+    # speeds paired with the other direction.
+    expected = {parity: max(betas, key=lambda b: sum(1 for k, x in pairs
+                                                      if k % 2 == parity and x == b))
+                for parity, betas in beta_by_parity.items()}
+    assert expected[0] != expected[1]
+    mismatched = sum(1 for k, beta in pairs if beta != expected[k % 2])
+    lost_directions = count - int(transport["received direction messages"])
+    assert mismatched <= lost_directions, (mismatched, len(pairs), transport)
