@@ -414,6 +414,15 @@ def test_a_burst_loses_no_sample_silently(ros_env, model_path, tmp_path, probe):
             wind.send(SPEED, DIRECTION)
             pairs += 1
             probe.spin_for(0.05)
+        # The baseline: what the node has seen of the warm-up (a sample sent before the
+        # first one it received is neither received nor a gap).
+        probe.spin_for(1.0)
+        before = node.values("input transport")
+        seen_before = (int(before["received speed messages"])
+                       + int(before["received direction messages"])
+                       + int(before["lost (sequence gaps)"]))
+        assert 2 * pairs - seen_before <= 2 * 4, (pairs, before)  # a few, in discovery
+        sent_before = pairs
         for i in range(3000):  # back to back: far faster than the node takes them
             wind.send(SPEED + 1e-3 * (i % 7), DIRECTION)
             pairs += 1
@@ -428,10 +437,12 @@ def test_a_burst_loses_no_sample_silently(ros_env, model_path, tmp_path, probe):
                 return False
             received = (int(transport["received speed messages"]),
                         int(transport["received direction messages"]))
-            return sum(received) + int(transport["lost (sequence gaps)"]) == 2 * pairs
+            seen = sum(received) + int(transport["lost (sequence gaps)"])
+            return seen - seen_before == 2 * (pairs - sent_before)
 
-        for _ in range(3):
-            if probe.spin_until(accounted, timeout=10.0):
+        done = probe.spin_until(accounted, timeout=10.0)
+        for _ in range(5):
+            if done:
                 break
             # The last message sent may itself be lost (best effort under load): nothing
             # after it shows the gap. A few more slow pairs make such a loss a gap.
@@ -439,21 +450,23 @@ def test_a_burst_loses_no_sample_silently(ros_env, model_path, tmp_path, probe):
                 wind.send(SPEED, DIRECTION)
                 pairs += 1
                 probe.spin_for(0.02)
-        assert accounted(), (pairs, node.values("input transport"))
+            done = probe.spin_until(accounted, timeout=5.0)
+        assert done, (pairs, node.values("input transport"))
         transport = node.values("input transport")
         print(f"burst of {pairs} pairs: {transport}")
         assert int(transport["lost (sequence gaps)"]) > 0  # the queue did overflow
         assert node.status("input transport").level == b"\x01"  # losses are recent: WARN
-        anemometer = node.values("anemometer")
-        handled = (int(anemometer["accepted speed samples"])
-                   + int(anemometer["accepted direction samples"])
-                   + int(anemometer["rejected total"]))
         received = (int(transport["received speed messages"])
                     + int(transport["received direction messages"]))
-        assert probe.spin_until(lambda: handled == received or (
-            sum(int(node.values("anemometer")[k]) for k in (
-                "accepted speed samples", "accepted direction samples", "rejected total"))
-            == received), timeout=5.0), (anemometer, transport)
+
+        def handled() -> int:
+            # An unpaired speed is an accepted sample whose pair is rejected: counted once.
+            a = node.values("anemometer")
+            return (int(a["accepted speed samples"]) + int(a["accepted direction samples"])
+                    + int(a["rejected total"]) - int(a.get("rejected unpaired", 0)))
+
+        assert probe.spin_until(lambda: handled() == received, timeout=5.0), (
+            node.values("anemometer"), transport)
     finally:
         returncode, seconds = node.stop()
     assert_clean_exit(returncode, seconds, node.process.output())
@@ -465,7 +478,8 @@ def test_at_1000_hz_each_speed_is_paired_with_its_own_direction(ros_env, model_p
     naming its pair: every fleet message (window 0: one pair) shows the direction sent
     with its speed. Taking the backlog topic by topic paired 77 of 1999 speeds with the
     neighbouring direction; the node now takes it in receive order. A lost direction may
-    pair its speed with the one before, so mismatches are bounded by the directions lost."""
+    pair its speed with the one before, so mismatches are bounded by the directions lost
+    (and a few the middleware delivers out of order)."""
     from std_msgs.msg import Float64MultiArray
 
     from cable_gallop_ros.monitor import FLEET_FIELDS, FLEET_TOPIC
@@ -508,5 +522,8 @@ def test_at_1000_hz_each_speed_is_paired_with_its_own_direction(ros_env, model_p
                 for parity, betas in beta_by_parity.items()}
     assert expected[0] != expected[1]
     mismatched = sum(1 for k, beta in pairs if beta != expected[k % 2])
+    # Besides lost directions, the middleware may deliver a speed before the direction
+    # published just ahead of it (the topics have separate readers): seen for 1 of 2000
+    # pairs under load. Topic by topic it was 431 and 796 of 2000.
     lost_directions = count - int(transport["received direction messages"])
-    assert mismatched <= lost_directions, (mismatched, len(pairs), transport)
+    assert mismatched <= lost_directions + count // 200, (mismatched, len(pairs), transport)
