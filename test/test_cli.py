@@ -485,6 +485,35 @@ def test_replay_set_refuses_what_the_node_refuses(model_path):
         assert item.split("=")[0] in result.stderr, result.stderr
 
 
+@pytest.mark.parametrize(("stays_text", "words"), [
+    ("    stay_names: [[a, b]]\n", "stay_names"),  # a nested list: was a TypeError
+    ("    stay_names: [north]\n", "stays.north"),  # a stay without its block: a KeyError
+])
+def test_replay_params_with_broken_stays_is_one_line(tmp_path, stays_text, words):
+    params = tmp_path / "p.yaml"
+    params.write_text("gallop_monitor:\n  ros__parameters:\n" + stays_text, encoding="utf-8")
+    result = run_cli("replay", REPO_ROOT / "bags" / "faults.mcap", "--params", params)
+    assert result.returncode == 2, result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(ERROR_PREFIX) and words in line and "Traceback" not in line
+
+
+def test_precompute_with_no_direction_assessed_reports_none_instead_of_crashing(tmp_path,
+                                                                               capsys):
+    # At 89 deg inclination the calibrated set (beta 27-33 deg) holds nowhere: the least
+    # V_cr is None, whose formatting crashed after the model was written.
+    text = SEED_CABLE.read_text(encoding="utf-8").replace(
+        "chord_inclination_deg: 45.0", "chord_inclination_deg: 89.0").replace(
+        "../aero/", f"{REPO_ROOT / 'config' / 'aero'}/")
+    cable = tmp_path / "steep.yaml"
+    cable.write_text(text, encoding="utf-8")
+    out = tmp_path / "steep.model.json"
+    assert cli.main(["precompute", str(cable), "--aero", str(SEED_AERO), "-o", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "0.0% of the circle assessed" in report and "least V_cr none" in report
+    assert model_file.load_model(out).cable_name
+
+
 def test_an_internal_error_is_not_dressed_up_as_a_user_error(monkeypatch, model_path):
     """A bug (here a ValueError from inside a command) keeps its traceback: main() does
     not catch it, so the interpreter prints it and exits with status 1."""
