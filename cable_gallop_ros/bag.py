@@ -213,33 +213,40 @@ def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:
         statuses: (level, name, message, hardware_id, [(key, value), ...]) each, in the
             field order of DiagnosticStatus (e.g. :class:`status.Status`).
     """
-    # One pass into a bytearray, each string's length and bytes cached: an array of a
-    # thousand stays holds tens of thousands of strings, most of them repeated (keys,
-    # names, levels), and the node builds it every diagnostics period on the thread that
-    # serves the wind (in process, 272 stays: 3.8 ms with the writer, 1.9 ms this way).
-    out = bytearray(_CDR_LE)
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     statuses = list(statuses)
-    out += struct.pack("<iII", sec, nanosec, 1)  # stamp, frame_id "" (length 1: the NUL)
-    out += b"\x00\x00\x00\x00"  # its NUL and padding to 4
-    out += struct.pack("<I", len(statuses))
-    if len(_STRINGS) > _STRING_CACHE:
-        _STRINGS.clear()  # numbers change: refilled with what repeats
-    cache = _STRINGS
-    pack_byte, pack_count = _BYTE.pack, _COUNT.pack
+    encoder = DiagnosticArrayEncoder(stamp_ns, len(statuses))
+    for status in statuses:
+        encoder.add(status)
+    return encoder.data()
 
-    def put(text: str) -> None:
-        body = cache.get(text)
-        if body is None:
-            raw = text.encode("utf-8")
-            body = cache[text] = pack_count(len(raw) + 1) + raw + b"\x00"
-        pad = -(len(out) - 4) % 4
-        if pad:
-            out.extend(_PADS[pad])
-        out.extend(body)
 
-    for level, name, message, hardware_id, values in statuses:
-        out.extend(pack_byte(level))  # a byte needs no alignment
+class DiagnosticArrayEncoder:
+    """A diagnostic_msgs/msg/DiagnosticArray encoded one status at a time (the node
+    encodes a large fleet's array in slices between its input callbacks).
+
+    Args:
+        stamp_ns: header stamp [ns]; frame_id is empty.
+        count: how many statuses the array has; :meth:`data` refuses any other number.
+    """
+
+    def __init__(self, stamp_ns: int, count: int) -> None:
+        # One pass into a bytearray, each string's length and bytes cached: an array of a
+        # thousand stays holds tens of thousands of strings, most of them repeated (keys,
+        # names, levels); in process, 272 stays: 3.8 ms with the writer, 1.9 ms this way.
+        self._out = bytearray(_CDR_LE)
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        self._out += struct.pack("<iII", sec, nanosec, 1)  # stamp, frame_id "" (the NUL)
+        self._out += b"\x00\x00\x00\x00"  # its NUL and padding to 4
+        self._out += _COUNT.pack(count)
+        self._count, self._added = count, 0
+        if len(_STRINGS) > _STRING_CACHE:
+            _STRINGS.clear()  # numbers change: refilled with what repeats
+
+    def add(self, status) -> None:
+        """Append one status: (level, name, message, hardware_id, [(key, value), ...])."""
+        level, name, message, hardware_id, values = status
+        out, put, pack_count = self._out, self._put, _COUNT.pack
+        out.extend(_BYTE.pack(level))  # a byte needs no alignment
         put(name)
         put(message)
         put(hardware_id)
@@ -250,7 +257,24 @@ def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:
         for key, value in values:
             put(key)
             put(value)
-    return bytes(out)
+        self._added += 1
+
+    def _put(self, text: str) -> None:
+        body = _STRINGS.get(text)
+        if body is None:
+            raw = text.encode("utf-8")
+            body = _STRINGS[text] = _COUNT.pack(len(raw) + 1) + raw + b"\x00"
+        out = self._out
+        pad = -(len(out) - 4) % 4
+        if pad:
+            out.extend(_PADS[pad])
+        out.extend(body)
+
+    def data(self) -> bytes:
+        """The CDR message; every status announced must have been added."""
+        if self._added != self._count:
+            raise ValueError(f"{self._added} of {self._count} statuses added")
+        return bytes(self._out)
 
 
 _BYTE, _COUNT = struct.Struct("<B"), struct.Struct("<I")

@@ -30,11 +30,13 @@ package imports this module.
 
 from __future__ import annotations
 
+import collections
 import difflib
 import functools
 import gc
 import sys
 import time
+from collections.abc import Callable, Iterator, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import (
@@ -56,6 +58,7 @@ from . import parameters
 from .bag import (
     IMU_TYPE,
     BagError,
+    DiagnosticArrayEncoder,
     decode_imu_sample,
     decode_scalar,
     encode_diagnostic_array,
@@ -97,15 +100,18 @@ TOPIC_SLICE = 0.02
 TOPIC_TICK = 0.025
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
 SENSOR_KEYS = "accelerometer"  # the stay parameters declared only when given
-#: Per-stay topics are published this many stays at a time, each slice one executor
-#: callback (about 7 x 9 us per stay): a due update of 1000 stays (7000 publishes, about
-#: 60 ms) would otherwise hold every wind pair behind it. The fleet message, alerts and
-#: /diagnostics go out at once; the slices follow between the input callbacks.
-STAYS_PER_SLICE = 16
-#: The per-stay topics of an update of more than one slice start this long after its
-#: fleet message [s, steady clock], so that the fleet message reaches its subscribers
-#: before the node's burst of per-stay messages (and their subscribers) compete with
-#: them for the cores. A small fleet publishes at once (no burst to wait for).
+_DONE = object()  # what next() gives for a finished piece of sliced work
+#: Work that would hold the wind inputs for long runs in slices of about this many
+#: seconds, one executor callback each, between the input callbacks: the per-stay topics
+#: of a due update (7 publishes of about 9 us per stay: 60 ms for 1000 stays) and the
+#: /diagnostics array of a large fleet (about 20 us per stay to format and encode). A
+#: wind pair then waits one slice at most. The fleet message and alerts go out at once.
+SLICE_SECONDS = 0.001
+#: An update of at most this many stays publishes its per-stay topics at once (about
+#: 1 ms); a larger one starts them FLEET_HEAD_START [s, steady clock] after its fleet
+#: message, so that the fleet message reaches its subscribers before the node's burst of
+#: per-stay messages (and their subscribers) compete with them for the cores.
+STAYS_AT_ONCE = 16
 FLEET_HEAD_START = 0.005
 # The input transport counters. Sequence gaps count every sample a publisher sent that
 # never reached the monitor (dropped on the way or by the input queue when full); the
@@ -325,10 +331,12 @@ class GallopMonitorNode(Node):
         # Per stay, in monitoring order: its topic -> publisher, None until created.
         self._stay_publishers: list[dict | None] = [None] * len(stays)
         self._created = 0
-        # The update whose per-stay values are being published, and the next stay's index.
+        # The update whose per-stay values are being published (a newer one replaces it).
         self._pending: Update | None = None
-        self._next_stay = 0
-        self._publish_guard = self.create_guard_condition(self._publish_slice)
+        # Sliced work (generators yielding after each step), in order; the guard runs
+        # the next slice.
+        self._work: collections.deque[Iterator[None]] = collections.deque()
+        self._work_guard = self.create_guard_condition(self._run_work)
         self._head_start = self.create_timer(
             FLEET_HEAD_START, self._start_slices, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._head_start.cancel()
@@ -431,6 +439,7 @@ class GallopMonitorNode(Node):
 
     def destroy_node(self) -> None:
         self._stop_health()
+        self._finish_work()
         if self._recorder is not None:
             self._recorder.close()
         super().destroy_node()
@@ -633,37 +642,54 @@ class GallopMonitorNode(Node):
         self._fleet.publish(fleet_message(update, self._names))
         # A newer update replaces one still being published: the stays not reached yet
         # get the newer values (under overload every stay still gets its turn).
-        if self._pending is None:
-            self._next_stay = 0
-            if len(update.stays) > STAYS_PER_SLICE:
-                self._head_start.reset()
-            else:
-                self._publish_guard.trigger()
-        self._pending = update
+        idle, self._pending = self._pending is None, update
         if self._recorder is not None:
             self._recorder.record_update(update)
+        if idle:
+            if len(update.stays) > STAYS_AT_ONCE:
+                self._head_start.reset()
+            else:
+                self._queue_work(self._stay_topics_work())
 
     def _start_slices(self) -> None:
         self._head_start.cancel()  # a one-shot: publish_update starts it again
-        self._publish_slice()
+        self._queue_work(self._stay_topics_work())
 
-    def _publish_slice(self) -> None:
-        """Publish the per-stay topics of the next STAYS_PER_SLICE stays of the pending
-        update; trigger the next slice until every stay with topics is done."""
-        update = self._pending
-        if update is None:
-            return
-        start = self._next_stay
-        end = min(start + STAYS_PER_SLICE, len(update.stays), self._created)
-        for index in range(start, end):
+    def _stay_topics_work(self) -> Iterator[None]:
+        """Publish the per-stay topics of the pending update, a stay per step (of every
+        stay whose topics exist)."""
+        index = 0
+        while self._pending is not None and index < min(len(self._pending.stays),
+                                                        self._created):
             publishers = self._stay_publishers[index]
-            for topic, value in published_values(update.stays[index]):
+            for topic, value in published_values(self._pending.stays[index]):
                 publishers[topic].publish(encode_float64(value))
-        if end < min(len(update.stays), self._created):
-            self._next_stay = end
-            self._publish_guard.trigger()
-        else:
-            self._pending = None
+            index += 1
+            yield
+        self._pending = None
+
+    def _queue_work(self, work: Iterator[None]) -> None:
+        """Run ``work`` after the work queued before it, in slices of SLICE_SECONDS; the
+        first slice now if nothing is queued."""
+        self._work.append(work)
+        if len(self._work) == 1:
+            self._run_work()
+
+    def _run_work(self) -> None:
+        """One slice of the queued work; the guard brings the next while any is left."""
+        end = time.perf_counter() + SLICE_SECONDS
+        while self._work:
+            if next(self._work[0], _DONE) is _DONE:
+                self._work.popleft()
+            elif time.perf_counter() >= end:
+                self._work_guard.trigger()
+                return
+
+    def _finish_work(self) -> None:
+        """Everything queued, now (the node stops: nothing published is left undone)."""
+        while self._work:
+            for _ in self._work.popleft():
+                pass
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
         # One log call per severity, a line per change: rclpy spends about 0.3 ms per call
@@ -692,11 +718,23 @@ class GallopMonitorNode(Node):
         if self._recorder is not None:
             self._recorder.record_health(stay, values, t_ns)
 
-    def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
-        # As CDR: building thousands of KeyValue objects per array would cost more.
-        self._diagnostics.publish(encode_diagnostic_array(t_ns, array))
-        if self._recorder is not None:
-            self._recorder.record_diagnostics(array, t_ns)
+    def publish_diagnostics(self, array: Sequence[Status], t_ns: int) -> None:
+        # Formatted and encoded in slices: a large fleet's array takes tens of ms.
+        record = None if self._recorder is None else self._recorder.reserve_diagnostics(t_ns)
+        self._queue_work(self._diagnostics_work(array, t_ns, record))
+
+    def _diagnostics_work(self, array: Sequence[Status], t_ns: int,
+                          record: Callable[[bytes], None] | None) -> Iterator[None]:
+        """Encode ``array`` a status per step (as CDR: building thousands of KeyValue
+        objects would cost more), then publish it and hand it to the recording."""
+        encoder = DiagnosticArrayEncoder(t_ns, len(array))
+        for status in array:
+            encoder.add(status)
+            yield
+        data = encoder.data()
+        self._diagnostics.publish(data)
+        if record is not None:
+            record(data)
             self._recorder.flush_if_due()
 
 

@@ -10,13 +10,14 @@ replay of it hold byte-identical messages where they hold the same events.
 
 from __future__ import annotations
 
+import collections
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 from .bag import (
     BagError,
     BagWriter,
-    encode_diagnostic_array,
     encode_float64,
     encode_float64_multi_array,
     encode_string,
@@ -104,6 +105,8 @@ class OutputRecorder:
         self._waiting = wait_for_clock
         self._held_alert: str | None = None
         self._names: tuple[str, ...] | None = None  # the stays, in the fleet message's order
+        # Records waiting behind a /diagnostics array being encoded (its data still None).
+        self._held: collections.deque[list] = collections.deque()
 
     def _guarded(self, action, *args) -> None:
         """Run a write; a failure stops the recording (or raises, see ``keep_going``)."""
@@ -145,6 +148,13 @@ class OutputRecorder:
             self._guarded(self.writer.metadata, name, values)
 
     def _write(self, topic: str, type_name: str, qos: str, t_ns: int, data: bytes) -> None:
+        if self._held:  # behind a /diagnostics array still being encoded
+            self._held.append([topic, type_name, qos, t_ns, data])
+            return
+        self._write_now(topic, type_name, qos, t_ns, data)
+
+    def _write_now(self, topic: str, type_name: str, qos: str, t_ns: int,
+                   data: bytes) -> None:
         channel = self._channels.get(topic)
         if channel is None:
             channel = self._channels[topic] = self.writer.channel(topic, type_name, qos)
@@ -189,11 +199,35 @@ class OutputRecorder:
         self._guarded(self._write, output_topic(self.namespace, ALERTS), "std_msgs/msg/String",
                       "latched", t_ns, encode_string(text))
 
-    def record_diagnostics(self, statuses, t_ns: int) -> None:
-        """A /diagnostics array of ``statuses`` stamped ``t_ns``."""
-        if not self._clock_invalid(t_ns):
-            self._guarded(self._write, DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
-                          "reliable", t_ns, encode_diagnostic_array(t_ns, statuses))
+    def record_diagnostics(self, data: bytes, t_ns: int) -> None:
+        """A /diagnostics array (its CDR ``data``) stamped ``t_ns``."""
+        self.reserve_diagnostics(t_ns)(data)
+
+    def reserve_diagnostics(self, t_ns: int) -> Callable[[bytes], None]:
+        """Keep the place of the /diagnostics array stamped ``t_ns`` while it is encoded
+        (the node encodes a large fleet's in slices); returns the function that records
+        its CDR. What is recorded in the meantime waits in memory behind it: the file
+        stays in log-time order, and the array at its stamp, where a replay ticks."""
+        if self._clock_invalid(t_ns) or self.failure is not None:
+            return lambda _data: None
+        entry = [DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", "reliable", t_ns,
+                 None]
+        self._held.append(entry)
+
+        def record(data: bytes) -> None:
+            entry[4] = data
+            self._release()
+
+        return record
+
+    def _release(self, everything: bool = False) -> None:
+        """Write the held records up to the first array not encoded yet (``everything``:
+        all of them, skipping such arrays)."""
+        held = self._held
+        while held and (everything or held[0][4] is not None):
+            entry = held.popleft()
+            if entry[4] is not None:
+                self._guarded(self._write_now, *entry)
 
     def flush_if_due(self) -> None:
         """Write what waited ``flush_interval``; a recording whose file was deleted or
@@ -206,4 +240,5 @@ class OutputRecorder:
         raise BagError("the file was deleted or moved away while recording")
 
     def close(self) -> None:
+        self._release(everything=True)
         self._guarded(self.writer.close)

@@ -33,6 +33,7 @@ from .bag import (
     bag_size,
     decode_imu_sample,
     decode_scalar,
+    encode_diagnostic_array,
     read_bag,
     summary_topics,
 )
@@ -374,7 +375,7 @@ class _ReplayOutputs:
 
     def publish_diagnostics(self, array, t_ns: int) -> None:
         if self.recorder:
-            self.recorder.record_diagnostics(array, t_ns)
+            self.recorder.record_diagnostics(encode_diagnostic_array(t_ns, array), t_ns)
 
     def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
         self.health_windows.setdefault(stay, []).append(dict(values))

@@ -3,7 +3,7 @@
 The node publishes these on /diagnostics and ``alerts``; the offline replay writes
 the same statuses and alerts into its MCAP output, so a replay reproduces what the
 node published. The shape follows ros/diagnostics' diagnostic_updater: one task
-function per status (:func:`stay_status`, :func:`anemometer_status`), each
+function per status (a stay's, :func:`anemometer_status`, :func:`vibration_status`), each
 building a summary (level and message, merged so the worst level wins) and
 key/values; names are ``"<node>: <task>"``, values are strings with units.
 """
@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import json
 import math
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import NamedTuple, overload
 
 from .monitor import REJECT_REASONS, Level, LevelChange, StayResult, StaySpec, WindMonitor
 from .vibration.fleet import VIBRATION, FleetHealth, StayHealth, StayVibration, peak_amplitude
@@ -93,21 +94,10 @@ def _stay_message(level: Level, result: StayResult | None) -> str:
     return f"{text}: mean direction not assessed, spread reaches assessed directions"
 
 
-def stay_status(monitor: WindMonitor, stay: StaySpec, node_label: str) -> Status:
-    """The status of one stay from the monitor's latest update."""
-    latest = monitor.latest
-    result = None if latest is None else next(
-        (r for r in latest.stays if r.name == stay.name), None)
-    return _stay_status(monitor, stay, result, node_label)
-
-
-def _stay_status(monitor: WindMonitor, stay: StaySpec, result: StayResult | None,
-                 node_label: str) -> Status:
-    level = monitor.levels[stay.name]
-    latest = monitor.latest
+def _stay_status(stay: StaySpec, level: Level, result: StayResult | None,
+                 reference_speed: float, not_assessed_level: str, node_label: str) -> Status:
     out = _Builder()
-    out.summary(diagnostic_level(level, monitor.settings.not_assessed_level),
-                _stay_message(level, result))
+    out.summary(diagnostic_level(level, not_assessed_level), _stay_message(level, result))
     out.add("level", level.name)
     out.add("model id", stay.evaluator.model.model_id)
     if result is not None:
@@ -115,7 +105,7 @@ def _stay_status(monitor: WindMonitor, stay: StaySpec, result: StayResult | None
         for key, value in (
             ("assessed", str(result.assessed).lower()),
             ("coefficient set", result.coefficient_set or "none"),
-            ("reference speed V [m/s]", _fmt(latest.wind.reference_speed)),
+            ("reference speed V [m/s]", _fmt(reference_speed)),
             ("theta [deg]", _fmt(deg(result.theta), 2)),
             ("alpha [deg]", _fmt(deg(result.alpha), 2)),
             ("beta [deg]", _fmt(deg(result.beta), 2)),
@@ -251,18 +241,56 @@ def _sensor_values(out: _Builder, entry: StayHealth, prefix: str) -> None:
                     _fmt(100.0 * tension.tension_change_sigma, 3))
 
 
+class StatusArray(Sequence[Status]):
+    """Every status of one /diagnostics message at its time: each stay, then the
+    anemometer, then the accelerometers of each stay that has them.
+
+    What the statuses say is fixed when the array is made; a stay's status is formatted
+    only when it is read. Formatting is most of the cost of a large fleet's array (about
+    12 us a stay), and the node spreads it over slices between its input callbacks.
+    """
+
+    def __init__(self, monitor: WindMonitor, now_ns: int, node_label: str,
+                 hardware_id: str, health: FleetHealth | None = None) -> None:
+        latest = monitor.latest
+        self._stays = monitor.stays
+        # The latest update lists the stays in the monitor's order; an update and its
+        # results are not changed after it is made, the levels are: copied.
+        self._results = [None] * len(self._stays) if latest is None else latest.stays
+        self._levels = [monitor.levels[stay.name] for stay in self._stays]
+        self._speed = math.nan if latest is None else latest.wind.reference_speed
+        self._not_assessed_level = monitor.settings.not_assessed_level
+        self._label = node_label
+        self._others = [anemometer_status(monitor, now_ns, node_label, hardware_id)]
+        if health:
+            self._others.extend(vibration_status(entry, node_label) for entry in health.stays)
+
+    def __len__(self) -> int:
+        return len(self._stays) + len(self._others)
+
+    @overload
+    def __getitem__(self, index: int) -> Status: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[Status]: ...
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[k] for k in range(*index.indices(len(self)))]
+        if index < 0:
+            index += len(self)
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        if index >= len(self._stays):
+            return self._others[index - len(self._stays)]
+        return _stay_status(self._stays[index], self._levels[index], self._results[index],
+                            self._speed, self._not_assessed_level, self._label)
+
+
 def statuses(monitor: WindMonitor, now_ns: int, node_label: str,
-             hardware_id: str, health: FleetHealth | None = None) -> list[Status]:
-    """Every status of one /diagnostics message: each stay, then the anemometer, then the
-    accelerometer of each stay that has one."""
-    # The latest update lists the stays in the monitor's order.
-    results = [None] * len(monitor.stays) if monitor.latest is None else monitor.latest.stays
-    out = [_stay_status(monitor, stay, result, node_label)
-           for stay, result in zip(monitor.stays, results)]
-    out.append(anemometer_status(monitor, now_ns, node_label, hardware_id))
-    if health:
-        out.extend(vibration_status(entry, node_label) for entry in health.stays)
-    return out
+             hardware_id: str, health: FleetHealth | None = None) -> StatusArray:
+    """Every status of one /diagnostics message at ``now_ns`` (see :class:`StatusArray`)."""
+    return StatusArray(monitor, now_ns, node_label, hardware_id, health)
 
 
 # ---------------------------------------------------------------------------

@@ -1261,3 +1261,18 @@ def test_diagnostic_array_cdr_equals_rclpy_serialization_with_repeated_strings()
             assert len(data) == size
             assert serialization.deserialize_message(
                 data, diagnostic_msgs.DiagnosticArray) == array
+
+
+def test_a_diagnostic_array_encoded_a_status_at_a_time_is_the_whole_arrays_bytes():
+    """The node encodes a large fleet's array in slices: added one status at a time, it
+    is byte for byte the array encoded at once; a count that was not met is refused."""
+    statuses = [(k % 4, f"monitor: s{k}", "stable" * (k % 3), f"s{k}",
+                 [(f"key {j}", f"{k * j / 7:.3f}") for j in range(k % 6)]) for k in range(30)]
+    whole = bag.encode_diagnostic_array(1_765_000_000_000_000_123, statuses)
+    encoder = bag.DiagnosticArrayEncoder(1_765_000_000_000_000_123, len(statuses))
+    for status in statuses[:-1]:
+        encoder.add(status)
+    with pytest.raises(ValueError, match="29 of 30 statuses"):
+        encoder.data()
+    encoder.add(statuses[-1])
+    assert encoder.data() == whole

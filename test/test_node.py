@@ -801,3 +801,76 @@ def test_the_node_declares_every_parameter_as_the_schema_says(ros_env, model_pat
                 assert node.get_parameter(name).value == spec.default, name
     finally:
         node.destroy_node()
+
+
+def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
+        ros_env, model_path, tmp_path, monkeypatch):
+    """A /diagnostics array of a large fleet takes tens of ms to format and encode, so the
+    node does it in slices between its input callbacks: a wind pair that arrives meanwhile
+    is handled before the array is out. The array published is still the one of the tick's
+    time, byte for byte, and the recording holds it at that time, in log-time order; an
+    array still being encoded when the node stops is finished and recorded."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter as RosParameter
+    from std_msgs.msg import Float64
+
+    from cable_gallop_ros import node as node_module
+    from cable_gallop_ros.bag import ReadReport, encode_diagnostic_array, read_bag
+    from cable_gallop_ros.status import statuses
+
+    # A slice of one status: many executor turns for 100 stays on any machine.
+    monkeypatch.setattr(node_module, "SLICE_SECONDS", 1e-9)
+    names = [f"s{k:03d}" for k in range(100)]
+    namespace = f"/sliced{os.getpid()}"
+    recording = tmp_path / "sliced.mcap"
+    overrides = [RosParameter("stay_names", value=names), RosParameter("window", value=0.0),
+                 RosParameter("record_path", value=str(recording)),
+                 RosParameter("diagnostics_period", value=60.0)]
+    overrides += [RosParameter(f"stays.{name}.model_file", value=str(model_path))
+                  for name in names]
+    monitor = node_module.GallopMonitorNode(namespace=namespace, parameter_overrides=overrides)
+    wind = monitor.create_publisher(Float64, f"{namespace}/wind/speed", 10)
+    direction = monitor.create_publisher(Float64, f"{namespace}/wind/direction", 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(monitor)
+    events: list[str] = []
+    session = monitor.session
+    original_speed, original_publish = session.on_speed, monitor._diagnostics.publish
+    monkeypatch.setattr(session, "on_speed", lambda t, v: (
+        events.append("speed"), original_speed(t, v))[1])
+    monkeypatch.setattr(monitor._diagnostics, "publish", lambda data: (
+        events.append(data), original_publish(data))[1])
+
+    def spin_until(condition, timeout=10.0) -> bool:
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    try:
+        assert spin_until(lambda: monitor._created == len(names))
+        direction.publish(Float64(data=DIRECTION))
+        wind.publish(Float64(data=SPEED))
+        assert spin_until(lambda: monitor.monitor.stats.pairs == 1)
+        assert spin_until(lambda: not monitor._work)
+        events.clear()
+        t_ns = monitor._now_ns()
+        expected = encode_diagnostic_array(t_ns, statuses(
+            monitor.monitor, t_ns, session.node_label, session.hardware_id, session.health))
+        session.tick(t_ns)
+        wind.publish(Float64(data=SPEED))
+        assert spin_until(lambda: len(events) == 2)
+        assert events == ["speed", expected]
+        last_ns = monitor._now_ns()
+        session.tick(last_ns)  # still being encoded when the node stops
+        assert monitor._work
+    finally:
+        monitor.destroy_node()
+    report = ReadReport()
+    recorded = [m for m in read_bag(recording, report)]
+    arrays = [(m.log_time, m.data) for m in recorded if m.topic == "/diagnostics"]
+    assert arrays[-2] == (t_ns, expected)
+    assert arrays[-1][0] == last_ns and arrays[-1][1][:4] == expected[:4]
+    assert report.non_monotonic == 0
+    speeds = [m.log_time for m in recorded if m.topic.endswith("wind/speed")]
+    assert speeds[-2] < t_ns < speeds[-1] < last_ns

@@ -23,6 +23,7 @@ from cable_gallop_ros.monitor import (
     published_values,
 )
 from cable_gallop_ros.session import MonitorSession, OutputSchedule
+from cable_gallop_ros.status import statuses
 
 MS = 1_000_000  # ns
 
@@ -136,3 +137,27 @@ def test_fleet_values_are_the_per_stay_topics_and_the_level(seed_only_model):
     assert columns_label.split(": ")[1].split(",") == list(FLEET_FIELDS)
     assert (stride, width, step) == (len(stays) * len(FLEET_FIELDS), len(FLEET_FIELDS),
                                      len(FLEET_FIELDS))
+
+
+def test_a_status_array_says_what_the_monitor_said_when_it_was_made(seed_model):
+    """A /diagnostics array formats its stays' statuses when they are read (the node does
+    it in slices), from the monitor's state when the array was made: the pairs and level
+    changes that came after do not leak into it."""
+    evaluator = MarginEvaluator(seed_model)
+    monitor = WindMonitor([StaySpec("a", evaluator), StaySpec("b", evaluator.oriented(1.0))],
+                          MonitorSettings(window=0.0))
+    monitor.on_direction(0, 45.0)
+    monitor.on_speed(0, 8.0)
+    read_at_once = statuses(monitor, 0, "gallop_monitor", "anemometer")
+    read_later = statuses(monitor, 0, "gallop_monitor", "anemometer")
+    then = list(read_at_once)
+    assert [s.values[0] for s in then[:2]] == [("level", "OK")] * 2
+    monitor.on_direction(50 * MS, 45.0)
+    monitor.on_speed(50 * MS, 40.0)  # far beyond V_cr: stay a goes to ERROR
+    assert monitor.levels["a"].name == "ERROR"
+    assert list(read_later) == then
+    assert read_later[-1] == then[-1] and read_later[0:2] == then[0:2]
+    now = list(statuses(monitor, 50 * MS, "gallop_monitor", "anemometer"))
+    assert now[0].values[0] == ("level", "ERROR") and now != then
+    with pytest.raises(IndexError):
+        read_later[len(then)]

@@ -1,0 +1,51 @@
+"""The recorder shared by the node and the replay, without ROS: a /diagnostics array
+whose encoding is still under way keeps its place in the file."""
+
+from __future__ import annotations
+
+from cable_gallop_ros.bag import ReadReport, encode_diagnostic_array, encode_float64, read_bag
+from cable_gallop_ros.recording import DIAGNOSTICS_TOPIC, OutputRecorder
+
+SPEED, FLOAT64 = "/wind/speed", "std_msgs/msg/Float64"
+
+
+def _array(t_ns: int) -> bytes:
+    return encode_diagnostic_array(t_ns, [(0, "monitor: s", "stable", "s", [("k", f"{t_ns}")])])
+
+
+def test_records_made_while_an_array_is_encoded_wait_behind_it(tmp_path):
+    """The node reserves an array's place at its stamp and records it when encoded: what
+    is recorded in between, and a second array finished first, are written after it, so
+    the file is in log-time order (no non-monotonic message) and each array at its stamp
+    (where a replay ticks)."""
+    recorder = OutputRecorder(tmp_path / "r.mcap", "/m")
+    recorder.record_input(SPEED, FLOAT64, encode_float64(1.0), 1)
+    first = recorder.reserve_diagnostics(2)
+    recorder.record_input(SPEED, FLOAT64, encode_float64(3.0), 3)
+    recorder.record_alert('{"changes":[]}', 4)
+    second = recorder.reserve_diagnostics(5)
+    recorder.record_input(SPEED, FLOAT64, encode_float64(6.0), 6)
+    second(_array(5))
+    recorder.flush_if_due()
+    first(_array(2))
+    recorder.record_input(SPEED, FLOAT64, encode_float64(7.0), 7)
+    recorder.close()
+    report = ReadReport()
+    messages = list(read_bag(tmp_path / "r.mcap", report))
+    assert [m.log_time for m in messages] == [1, 2, 3, 4, 5, 6, 7]
+    assert [m.topic for m in messages] == [SPEED, DIAGNOSTICS_TOPIC, SPEED, "/m/alerts",
+                                           DIAGNOSTICS_TOPIC, SPEED, SPEED]
+    assert [m.data for m in messages if m.topic == DIAGNOSTICS_TOPIC] == [_array(2), _array(5)]
+    assert report.non_monotonic == 0 and report.losses() == []
+
+
+def test_closing_with_an_array_never_encoded_writes_everything_else(tmp_path):
+    """A recording closed while an array is still reserved (the node drains its work
+    first; this is the recorder's own guarantee) loses only that array."""
+    recorder = OutputRecorder(tmp_path / "r.mcap", "/m")
+    recorder.reserve_diagnostics(1)
+    recorder.record_input(SPEED, FLOAT64, encode_float64(2.0), 2)
+    recorder.record_diagnostics(_array(3), 3)
+    recorder.close()
+    assert [(m.topic, m.log_time) for m in read_bag(tmp_path / "r.mcap")] == [
+        (SPEED, 2), (DIAGNOSTICS_TOPIC, 3)]
