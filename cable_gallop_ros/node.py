@@ -106,7 +106,10 @@ _DONE = object()  # what next() gives for a finished piece of sliced work
 #: of a due update (7 publishes of about 9 us per stay: 60 ms for 1000 stays) and the
 #: /diagnostics array of a large fleet (about 20 us per stay to format and encode). A
 #: wind pair then waits one slice at most. The fleet message and alerts go out at once.
-SLICE_SECONDS = 0.001
+#: Paired benchmark runs at 1000 stays: wind -> fleet published p99 4.1-4.2 ms with
+#: 0.5 ms slices, 5.5-5.7 ms with 1 ms; shorter slices would spend more of the sliced
+#: work on the executor's own turns (about 0.1-0.2 ms each).
+SLICE_SECONDS = 0.0005
 #: An update of at most this many stays publishes its per-stay topics at once (about
 #: 1 ms); a larger one starts them FLEET_HEAD_START [s, steady clock] after its fleet
 #: message, so that the fleet message reaches its subscribers before the node's burst of
