@@ -16,7 +16,9 @@ publishes, per stay under the node's namespace:
     alerts                                std_msgs/String (JSON), reliable + transient local
 
 The stay values go out at ``output_rate``; the messages are published as the CDR the
-recorder writes (:mod:`recording`), so a recording holds the published bytes.
+recorder writes (:mod:`recording`), so a recording holds the published bytes. Work that
+would hold the wind inputs for long (a large fleet's per-stay topics and /diagnostics
+array) runs in slices of SLICE_SECONDS between the input callbacks.
 
 Every decision (averages, margins, levels, what to publish and when, the status
 texts) is made in the ROS-free core; this module adapts messages, parameters and
@@ -106,9 +108,8 @@ _DONE = object()  # what next() gives for a finished piece of sliced work
 #: of a due update (7 publishes of about 9 us per stay: 60 ms for 1000 stays) and the
 #: /diagnostics array of a large fleet (about 20 us per stay to format and encode). A
 #: wind pair then waits one slice at most. The fleet message and alerts go out at once.
-#: Paired benchmark runs at 1000 stays: wind -> fleet published p99 4.1-4.2 ms with
-#: 0.5 ms slices, 5.5-5.7 ms with 1 ms; shorter slices would spend more of the sliced
-#: work on the executor's own turns (about 0.1-0.2 ms each).
+#: Half a millisecond bounds that wait well inside the 5 ms latency goal; shorter slices
+#: would spend more of the sliced work on the executor's own turns (0.1-0.2 ms each).
 SLICE_SECONDS = 0.0005
 #: An update of at most this many stays publishes its per-stay topics at once (about
 #: 1 ms); a larger one starts them FLEET_HEAD_START [s, steady clock] after its fleet
