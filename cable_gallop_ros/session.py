@@ -29,6 +29,7 @@ alert and /diagnostics when the stay's vibration level changes.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
 
 from .monitor import NS_PER_S, LevelChange, Update, WindMonitor
@@ -48,8 +49,9 @@ class Outputs(Protocol):
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
         """The alerts message (JSON ``text``) for ``changes`` at ``t_ns``."""
 
-    def publish_diagnostics(self, array: list[Status], t_ns: int) -> None:
-        """One /diagnostics array stamped ``t_ns``."""
+    def publish_diagnostics(self, array: Sequence[Status], t_ns: int) -> None:
+        """One /diagnostics array stamped ``t_ns`` (its statuses fixed at that time,
+        formatted when read: :class:`status.StatusArray`)."""
 
     def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
         """The health values (topic suffix under ``<stay>/``, value) of one analysed
