@@ -55,8 +55,9 @@ _CANDIDATE_IMAG = 1e-4  # |Im V| / |V| up to which a candidate crossing speed co
 _TIGHT_BRACKET = 1e-7  # relative half-width of the first bracket tried around a candidate
 _GUARD_LADDER_RATIO = 1.25  # coarse ladder that cross-checks the affine candidates
 # Routh-Hurwitz entries that cancel below this share of their products are "too close to
-# call" (on the shipped stay's ladders 2 % of the speeds; none of the rest disagreed with
-# the eigenvalues in 394 000 speeds, down to |g| = 4e-10).
+# call" (on the shipped stay's ladders 0.06 % of 394 000 speeds over 721 directions, 7 of
+# the 114 774 of its precompute; none of the rest disagreed with the eigenvalues, down to
+# |g| of about 1e-9: docs/aerodynamics.md section 6).
 ROUTH_CANCELLATION = 1e-6
 
 DampingSource = np.ndarray | Callable[[np.ndarray], np.ndarray]
