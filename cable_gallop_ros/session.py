@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
 
 from .monitor import NS_PER_S, LevelChange, Update, WindMonitor
-from .status import Status, alert_json, statuses
+from .status import Status, StatusArray, alert_json
 from .vibration.fleet import FleetHealth, StayHealth, combined_values
 
 if TYPE_CHECKING:  # the analysis (scipy) is imported only where a stay has an accelerometer
@@ -166,7 +166,7 @@ class MonitorSession:
     def publish_diagnostics(self, now_ns: int) -> None:
         """A /diagnostics array of every status at ``now_ns``."""
         self.outputs.publish_diagnostics(
-            statuses(self.monitor, now_ns, self.node_label, self.hardware_id, self.health),
+            StatusArray(self.monitor, now_ns, self.node_label, self.hardware_id, self.health),
             now_ns)
 
     def _announce(self, changes: list[LevelChange], t_ns: int) -> None:

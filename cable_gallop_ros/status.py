@@ -287,12 +287,6 @@ class StatusArray(Sequence[Status]):
                             self._speed, self._not_assessed_level, self._label)
 
 
-def statuses(monitor: WindMonitor, now_ns: int, node_label: str,
-             hardware_id: str, health: FleetHealth | None = None) -> StatusArray:
-    """Every status of one /diagnostics message at ``now_ns`` (see :class:`StatusArray`)."""
-    return StatusArray(monitor, now_ns, node_label, hardware_id, health)
-
-
 # ---------------------------------------------------------------------------
 # Alerts and level changes
 

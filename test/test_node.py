@@ -816,7 +816,7 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
 
     from cable_gallop_ros import node as node_module
     from cable_gallop_ros.bag import ReadReport, encode_diagnostic_array, read_bag
-    from cable_gallop_ros.status import statuses
+    from cable_gallop_ros.status import StatusArray
 
     # A slice of one status: many executor turns for 100 stays on any machine.
     monkeypatch.setattr(node_module, "SLICE_SECONDS", 1e-9)
@@ -855,13 +855,18 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
         assert spin_until(lambda: not monitor._work)
         events.clear()
         t_ns = monitor._now_ns()
-        expected = encode_diagnostic_array(t_ns, statuses(
-            monitor.monitor, t_ns, session.node_label, session.hardware_id, session.health))
+        def array_at(stamp_ns: int) -> bytes:
+            return encode_diagnostic_array(stamp_ns, StatusArray(
+                monitor.monitor, stamp_ns, session.node_label, session.hardware_id,
+                session.health))
+
+        expected = array_at(t_ns)
         session.tick(t_ns)
         wind.publish(Float64(data=SPEED))
         assert spin_until(lambda: len(events) == 2)
         assert events == ["speed", expected]
         last_ns = monitor._now_ns()
+        expected_last = array_at(last_ns)
         session.tick(last_ns)  # still being encoded when the node stops
         assert monitor._work
     finally:
@@ -870,7 +875,7 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
     recorded = [m for m in read_bag(recording, report)]
     arrays = [(m.log_time, m.data) for m in recorded if m.topic == "/diagnostics"]
     assert arrays[-2] == (t_ns, expected)
-    assert arrays[-1][0] == last_ns and arrays[-1][1][:4] == expected[:4]
+    assert arrays[-1] == (last_ns, expected_last)
     assert report.non_monotonic == 0
     speeds = [m.log_time for m in recorded if m.topic.endswith("wind/speed")]
     assert speeds[-2] < t_ns < speeds[-1] < last_ns

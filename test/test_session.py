@@ -23,7 +23,7 @@ from cable_gallop_ros.monitor import (
     published_values,
 )
 from cable_gallop_ros.session import MonitorSession, OutputSchedule
-from cable_gallop_ros.status import statuses
+from cable_gallop_ros.status import StatusArray
 
 MS = 1_000_000  # ns
 
@@ -148,8 +148,8 @@ def test_a_status_array_says_what_the_monitor_said_when_it_was_made(seed_model):
                           MonitorSettings(window=0.0))
     monitor.on_direction(0, 45.0)
     monitor.on_speed(0, 8.0)
-    read_at_once = statuses(monitor, 0, "gallop_monitor", "anemometer")
-    read_later = statuses(monitor, 0, "gallop_monitor", "anemometer")
+    read_at_once = StatusArray(monitor, 0, "gallop_monitor", "anemometer")
+    read_later = StatusArray(monitor, 0, "gallop_monitor", "anemometer")
     then = list(read_at_once)
     assert [s.values[0] for s in then[:2]] == [("level", "OK")] * 2
     monitor.on_direction(50 * MS, 45.0)
@@ -157,7 +157,7 @@ def test_a_status_array_says_what_the_monitor_said_when_it_was_made(seed_model):
     assert monitor.levels["a"].name == "ERROR"
     assert list(read_later) == then
     assert read_later[-1] == then[-1] and read_later[0:2] == then[0:2]
-    now = list(statuses(monitor, 50 * MS, "gallop_monitor", "anemometer"))
+    now = list(StatusArray(monitor, 50 * MS, "gallop_monitor", "anemometer"))
     assert now[0].values[0] == ("level", "ERROR") and now != then
     with pytest.raises(IndexError):
         read_later[len(then)]
