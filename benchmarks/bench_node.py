@@ -23,13 +23,13 @@ over the circle, every direction assessed by the shipped coefficient sets):
   alone (what a dashboard does) and logs, per message, the monitor's source time stamp
   (when its middleware wrote the message), its own middleware's receive time and its
   callback's time. From sending that pair's speed (all on CLOCK_REALTIME, one machine)
-  to each of the three: p50, p99 and max over the monitor phases and a last phase of
-  ``--latency-seconds`` (default 60 s) of wind to the monitor alone (2 fleet messages a
-  second at the default output rate: 60 s give 120, whose p99 is their second
-  largest). ``--realtime`` runs the monitor under SCHED_FIFO (chrt), which separates
-  the node's own latency from waiting for a core on a loaded machine. A separate run
-  times every pair: one stay, output_rate 0, 50 Hz, wind -> margin topic and wind ->
-  fleet message;
+  to each of the three (and the transport between the first two): p50, p99 and max
+  over the monitor phases and a last phase of ``--latency-seconds`` (default 60 s) of
+  wind to the monitor alone (2 fleet messages a second at the default output rate: 60
+  s give 120, whose p99 is their second largest). ``--realtime`` runs the monitor
+  under SCHED_FIFO (chrt), which separates the node's own latency from waiting for a
+  core on a loaded machine. A separate run times every pair: one stay, output_rate 0,
+  50 Hz, wind -> margin topic and wind -> fleet message;
 - start-up: from starting the process to its log line "monitoring N stay(s)" (ready:
   subscribed, alerts, /diagnostics and the fleet message up), and to the topics of
   every stay created (the node logs it; at once for a small fleet).
@@ -518,6 +518,9 @@ def _report(result: dict, rate: float) -> None:
           f"monitor {_percentiles(sorted(x[0] for x in lat))}; received by the dashboard's "
           f"middleware {_percentiles(sorted(x[1] for x in lat))}; in its callback "
           f"{_percentiles(sorted(x[2] for x in lat))}")
+    transport = sorted(r - p for p, r, _ in lat if math.isfinite(r - p))
+    print(f"  transport, fleet message published -> dashboard's middleware: "
+          f"{_percentiles(transport)}")
 
 
 def main() -> None:
