@@ -379,6 +379,10 @@ def live_and_replayed(ros_env, tmp_path: Path, bag: Path, params: Path, windows:
     recording = tmp_path / f"{bag.stem}_node.mcap"
     document = yaml.safe_load(params.read_text(encoding="utf-8"))
     document[rh.NODE_KEY]["ros__parameters"]["record_path"] = str(recording)
+    # At 200x the accelerometer sends 200 samples a second: a stall of the shared machine
+    # longer than the default 50-deep queue (0.25 s) would drop samples, and a gap restarts
+    # the window. The comparison is of the windows the node analysed, whatever the queue.
+    document[rh.NODE_KEY]["ros__parameters"]["input_queue_depth"] = 2000
     params.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
     node = rh.NodeProcess(rh.node_command(params, ns, {}, ("-p", "use_sim_time:=true")),
                           ros_env, tmp_path, bag.stem)
