@@ -1,12 +1,17 @@
 """Stability margin of a stay for one wind (speed, direction), from its model's tables.
 
 This is the one evaluation path shared by the CLI, the monitor node and the
-offline replay. The lookup arithmetic is written once, in :func:`_lookup` and
-:func:`_least_over_arcs`, over an *array namespace* (as the array API standard
-does): :data:`_SCALAR` runs it on Python floats with the ``math`` module and
-lists, microseconds per call; :data:`_VECTOR` runs it on numpy arrays. Both take
-the same steps, so a single sample and a batch agree bit for bit on V_cr and
-damping (alpha and beta go through the platform's sin/asin/atan2 in both).
+offline replay. The lookup arithmetic is written once, in :func:`_read` (where an
+angle falls in the table), :func:`_margin_at` and :func:`_arc_between`, over an *array
+namespace* (as the array API standard does): :data:`_SCALAR` runs it on Python floats
+with the ``math`` module and lists, microseconds per call; :data:`_VECTOR` runs it on
+numpy arrays. Both take the same steps, so a single sample and a batch agree bit for
+bit on V_cr and damping (alpha and beta go through the platform's sin/asin/atan2 in
+both). What the monitor needs of a stay for one wind, the margin at the mean direction
+and the least V_cr over the spread, is one call (:meth:`MarginEvaluator.assess`,
+:meth:`~MarginEvaluator.assess_batch`) that reads the table at the three angles in one
+pass (at a thousand stays, numpy's cost per call is still about as large as its cost
+per element).
 
 The model's table covers the reduced angle theta_r in [0, 90] deg (the linear
 problem is the same at theta, 180 - theta, 180 + theta and -theta, see
@@ -106,8 +111,6 @@ _SCALAR = SimpleNamespace(
     logical_not=operator.not_,
     floor_index=int,
     insertion=bisect.bisect_right,
-    log2_floor=lambda n: n.bit_length() - 1,
-    exp2=lambda k: 1 << k,
 )
 #: numpy arrays: the same arithmetic over a batch.
 _VECTOR = SimpleNamespace(
@@ -121,8 +124,6 @@ _VECTOR = SimpleNamespace(
     logical_not=np.logical_not,
     floor_index=lambda x: np.asarray(x).astype(np.int64),
     insertion=lambda nodes, x: np.searchsorted(nodes, x, "right"),
-    log2_floor=lambda n: np.floor(np.log2(np.maximum(n, 1))).astype(np.int64),
-    exp2=lambda k: np.left_shift(1, k),
 )
 
 
@@ -188,6 +189,8 @@ class _Tables(NamedTuple):
     highest_low: object
     lowest_high: object
     unassessed_before: object
+    span_row: object
+    span_back: object
 
 
 class MarginEvaluator:
@@ -249,6 +252,8 @@ class MarginEvaluator:
         count = len(nodes)
         pick = _conservative_copy(nodes, assessed, critical)
         beyond = np.full((len(damping), 2), np.nan)  # read above the damping grid
+        spans = np.arange(count + 1)
+        level = np.array([max(int(n).bit_length() - 1, 0) for n in spans], dtype=np.int64)
         def readings(inside: np.ndarray, on_node: np.ndarray) -> np.ndarray:
             return np.concatenate([np.append(inside, on_node[-1]), on_node])
 
@@ -275,6 +280,11 @@ class MarginEvaluator:
             "lowest_high": sparse_table(high, np.minimum, np.inf).ravel(),
             "unassessed_before": np.concatenate(
                 [[0], np.cumsum(~assessed)]).astype(np.int64),
+            # A range of ``span`` nodes is two overlapping runs of 2**level nodes: the
+            # flat offset of that level's row, and how far back from the range's end the
+            # second run starts.
+            "span_row": level * count,
+            "span_back": (1 << level) - 1,
         }
         self._arrays = _Tables(**arrays)
         self._lists = _Tables(**{
@@ -327,11 +337,26 @@ class MarginEvaluator:
         Raises:
             ValueError: if ``speed`` is negative or not finite, or theta is out of range.
         """
-        if not (0.0 <= speed < _INF and 0.0 <= theta < TWO_PI):
-            raise ValueError(f"need a finite wind speed >= 0 m/s and theta in [0, 2 pi) rad, "
-                             f"got {speed!r} m/s and {theta!r} rad")
-        alpha, beta, direction_ok, speed_ok, critical, damping, index = _lookup(
-            _SCALAR, self._lists, theta, speed)
+        _check_sample(theta, speed)
+        t = self._lists
+        return self._margin(theta, speed, _margin_at(_SCALAR, t, theta, speed,
+                                                     _read(_SCALAR, t, theta)))
+
+    def assess(self, theta: float, speed: float, half: float) -> tuple[Margin, float, bool]:
+        """:meth:`evaluate` at ``theta`` and :meth:`least_critical_speed` over theta +-
+        ``half`` [rad] at ``speed``, in one pass: (margin, least V_cr [m/s], whole arc
+        assessed), what the monitor needs of a stay for one wind.
+
+        Raises:
+            ValueError: as :meth:`evaluate`.
+        """
+        _check_sample(theta, speed)
+        margin, (least, whole) = _assess(_SCALAR, self._lists, theta, speed, theta - half,
+                                         2.0 * half, speed)
+        return self._margin(theta, speed, margin), least, whole
+
+    def _margin(self, theta: float, speed: float, looked_up: tuple) -> Margin:
+        alpha, beta, direction_ok, speed_ok, critical, damping, index = looked_up
         if not direction_ok:
             nan = math.nan
             return Margin(theta, alpha, beta, nan, nan, nan, nan, False,
@@ -347,7 +372,7 @@ class MarginEvaluator:
     def critical_speed_at(self, theta: float) -> float:
         """Interpolated V_cr [m/s] at theta [rad, in [0, 2 pi)]; nan where not assessed
         (whatever the speed: V_cr is a property of the direction)."""
-        _, _, _, assessed, critical, _, _ = _read(_SCALAR, self._lists, theta)
+        _, _, _, _, assessed, critical, _, _ = _read(_SCALAR, self._lists, theta)
         return critical if assessed else math.nan
 
     def least_critical_speed(self, theta_low: float, width: float,
@@ -373,27 +398,34 @@ class MarginEvaluator:
         """
         theta, speed = np.broadcast_arrays(np.asarray(theta, dtype=float),
                                            np.asarray(speed, dtype=float))
-        valid_input = (np.isfinite(speed) & (speed >= 0.0) & (theta >= 0.0)
-                       & (theta < TWO_PI))
-        safe_theta = np.where(valid_input, theta, 0.0)
-        safe_speed = np.where(valid_input, speed, 0.0)
+        valid_input, safe_theta, safe_speed = _safe_samples(theta, speed)
+        t = self._arrays
         with np.errstate(invalid="ignore"):
-            alpha, beta, direction_ok, speed_ok, critical, damping, index = _lookup(
-                _VECTOR, self._arrays, safe_theta, safe_speed)
-            assessed = direction_ok & speed_ok & valid_input
-            critical = np.where(assessed, critical, np.nan)
-            return {
-                "theta": theta,
-                "alpha": alpha,
-                "beta": beta,
-                "critical_speed": critical,
-                "margin": critical - speed,
-                "utilization": speed / critical,
-                "damping_ratio": np.where(assessed, damping, np.nan),
-                "assessed": assessed,
-                "set_index": np.where(direction_ok & valid_input, index, NO_SET),
-                "valid_input": valid_input,
-            }
+            (at_theta,) = _VECTOR.read(t, safe_theta)
+            return _margin_arrays(theta, speed, valid_input, _margin_at(
+                _VECTOR, t, safe_theta, safe_speed, at_theta))
+
+    def assess_batch(self, theta: np.ndarray, speed: np.ndarray, half: np.ndarray
+                     ) -> dict[str, np.ndarray]:
+        """Array form of :meth:`assess`: :meth:`evaluate_batch`'s arrays and
+        ``least_critical_speed``, ``spread_assessed``, those of
+        :meth:`least_critical_speed_batch` over theta +- ``half`` [rad], equal to the two
+        calls bit for bit and cheaper (the monitor's call for each wind: one read of the
+        three angles)."""
+        theta = np.asarray(theta, dtype=float)
+        speed = np.asarray(speed, dtype=float)
+        half = np.asarray(half, dtype=float)
+        shape = np.broadcast(theta, speed, half).shape
+        if theta.shape != shape:  # the three angles are read as one array
+            theta = np.broadcast_to(theta, shape)
+        valid_input, safe_theta, safe_speed = _safe_samples(theta, speed)
+        with np.errstate(invalid="ignore"):
+            margin, (least, whole) = _assess(_VECTOR, self._arrays, safe_theta, safe_speed,
+                                             theta - half, 2.0 * half, speed)
+            out = _margin_arrays(theta, speed, valid_input, margin)
+        out["least_critical_speed"] = least
+        out["spread_assessed"] = whole
+        return out
 
     def least_critical_speed_batch(self, theta_low: np.ndarray, width: np.ndarray,
                                    speed: np.ndarray | None = None
@@ -413,9 +445,46 @@ class MarginEvaluator:
         (-inf, inf) where no part is assessed)."""
         theta_low, width = np.broadcast_arrays(np.asarray(theta_low, dtype=float),
                                                np.asarray(width, dtype=float))
+        t = self._arrays
         with np.errstate(invalid="ignore"):
-            _, _, low, high = _arcs(_VECTOR, self._arrays, theta_low, width)
-        return low, high
+            low, high = _arc_ends(_VECTOR, theta_low, width)
+            _, _, speed_low, speed_high = _arc_between(_VECTOR, t, high, *_VECTOR.read(
+                t, low, high))
+        return speed_low, speed_high
+
+
+def _check_sample(theta: float, speed: float) -> None:
+    if not (0.0 <= speed < _INF and 0.0 <= theta < TWO_PI):
+        raise ValueError(f"need a finite wind speed >= 0 m/s and theta in [0, 2 pi) rad, "
+                         f"got {speed!r} m/s and {theta!r} rad")
+
+
+def _safe_samples(theta: np.ndarray, speed: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(valid input, theta and speed with 0 in place of invalid samples): the tables are
+    read at a safe place, and the result is not assessed there."""
+    valid_input = (np.isfinite(speed) & (speed >= 0.0) & (theta >= 0.0) & (theta < TWO_PI))
+    return valid_input, np.where(valid_input, theta, 0.0), np.where(valid_input, speed, 0.0)
+
+
+def _margin_arrays(theta: np.ndarray, speed: np.ndarray, valid_input: np.ndarray,
+                   looked_up: tuple) -> dict[str, np.ndarray]:
+    """:meth:`MarginEvaluator.evaluate_batch`'s dict from :func:`_margin_at`'s arrays."""
+    alpha, beta, direction_ok, speed_ok, critical, damping, index = looked_up
+    assessed = direction_ok & speed_ok & valid_input
+    critical = np.where(assessed, critical, np.nan)
+    return {
+        "theta": theta,
+        "alpha": alpha,
+        "beta": beta,
+        "critical_speed": critical,
+        "margin": critical - speed,
+        "utilization": speed / critical,
+        "damping_ratio": np.where(assessed, damping, np.nan),
+        "assessed": assessed,
+        "set_index": np.where(direction_ok & valid_input, index, NO_SET),
+        "valid_input": valid_input,
+    }
 
 
 # ---------------------------------------------------------------------------
@@ -424,8 +493,8 @@ class MarginEvaluator:
 
 
 def _read(xp, t, theta):
-    """Where ``theta`` [rad, in [0, 4 pi)] reads the table: (node k, node j, fraction f,
-    assessed, V_cr, lowest and highest valid speed).
+    """Where ``theta`` [rad, in [0, 4 pi)] reads the table: (nodes at or below theta,
+    node k, node j, fraction f, assessed, V_cr, lowest and highest valid speed).
 
     theta is snapped to a node within NODE_SNAP of the spacing, so an angle on a node (up
     to rounding) reads that node alone (j = k, f = 0), its conservative copy on a double
@@ -434,7 +503,8 @@ def _read(xp, t, theta):
     (a tuple, not attribute lookups): the scalar path stays at a few calls.
     """
     (nodes, inverse_width, pick_offset, reading, slope, assessed, low, high) = t[:8]
-    i = xp.insertion(nodes, theta) - 1
+    above = xp.insertion(nodes, theta)
+    i = above - 1
     f = (theta - nodes[i]) * inverse_width[i]
     up = f > _NEAR_ONE
     on_node = up | (f < NODE_SNAP)
@@ -442,17 +512,34 @@ def _read(xp, t, theta):
     k = i + on_node * pick_offset[i]
     f = f * (1 - on_node)
     r = k + on_node * t.count
-    return (k, k + 1 - on_node, f, assessed[r], reading[r] + slope[k] * f, low[r], high[r])
+    return (above, k, k + 1 - on_node, f, assessed[r], reading[r] + slope[k] * f, low[r],
+            high[r])
 
 
-def _lookup(xp, t, theta, speed):
+def _read_vector(t, *angles):
+    """:func:`_read` of several arrays of angles (one shape) in one pass, stacked along a
+    new first axis (a third of the numpy calls of three reads). The reads of each array,
+    in order."""
+    return tuple(zip(*_read(_VECTOR, t, np.array(angles))))
+
+
+def _read_scalar(t, *angles):
+    return tuple(_read(_SCALAR, t, a) for a in angles)
+
+
+_VECTOR.read = _read_vector
+_SCALAR.read = _read_scalar
+
+
+def _margin_at(xp, t, theta, speed, point):
     """(alpha, beta, direction assessed, speed in the valid range, V_cr, least damping
-    ratio, deciding set index) at ``theta`` [rad] and V [m/s]."""
+    ratio, deciding set index) at ``theta`` [rad] and V [m/s], ``point`` being the read
+    of theta."""
     set_index, damping, columns, speed_step, speed_top, speed_count, cos_phi, sin_phi = t[8:16]
     sin_t = xp.sin(theta)
     beta = xp.asin(sin_t * cos_phi)
     alpha = xp.atan2(sin_t * sin_phi, xp.cos(theta))
-    k, j, f, direction_ok, critical, low, high = _read(xp, t, theta)
+    _, k, j, f, direction_ok, critical, low, high = point
     y = speed / speed_step
     m = xp.minimum(xp.floor_index(y), speed_count - 2)
     m = m + (speed > speed_top) * (speed_count - m)  # above the grid: the nan columns
@@ -464,54 +551,73 @@ def _lookup(xp, t, theta, speed):
             at_k + f * (at_j - at_k), set_index[k])
 
 
-def _range_query(xp, t, sparse, first, last, combine):
-    """combine over the values first..last (first <= last) of a flat sparse table."""
-    level = xp.log2_floor(last - first + 1)
-    row = level * t.count
-    return combine(sparse[row + first], sparse[row + last - xp.exp2(level) + 1])
-
-
-def _arcs(xp, t, theta_low, width):
-    """(least V_cr over the assessed part of each arc, both ends and every node inside
-    assessed, lowest and highest valid speed [m/s] of the assessed part)."""
-    width = xp.minimum(width, TWO_PI * (1.0 - 1e-12))  # the whole circle at most
+def _arc_ends(xp, theta_low, width):
+    """(low, high) [rad] of arcs from ``theta_low`` over ``width``: low in [0, 2 pi),
+    high on the second turn when the arc crosses north, the whole circle at most."""
     low = wrap_two_pi(theta_low)
-    high = low + width  # on the second turn when the arc crosses north
-    _, _, _, ok_low, at_low, lo_low, hi_low = _read(xp, t, low)
-    _, _, _, ok_high, at_high, lo_high, hi_high = _read(xp, t, high)
+    return low, low + xp.minimum(width, TWO_PI * (1.0 - 1e-12))
+
+
+def _arc_between(xp, t, high, at_low, at_high):
+    """(least V_cr over the assessed part of each arc, both ends and every node inside
+    assessed, lowest and highest valid speed [m/s] of the assessed part), from the reads
+    of the arc's ends (``high`` its upper end [rad])."""
+    first, _, _, _, ok_low, least_low, lo_low, hi_low = at_low
+    last, _, _, _, ok_high, least_high, lo_high, hi_high = at_high
     # Nodes strictly inside (low, high): first above low, last below high.
-    first = xp.insertion(t.nodes, low)
-    last = xp.insertion(t.nodes, high) - 1
+    last = last - 1
     last = last - (t.nodes[last] == high)
     has_inside = first <= last
     safe_last = xp.where(has_inside, last, first)
-    inside = xp.where(has_inside, _range_query(xp, t, t.least, first, safe_last, xp.minimum),
-                      math.inf)
-    inside_low = xp.where(has_inside, _range_query(xp, t, t.highest_low, first, safe_last,
-                                                   xp.maximum), -math.inf)
-    inside_high = xp.where(has_inside, _range_query(xp, t, t.lowest_high, first, safe_last,
-                                                    xp.minimum), math.inf)
+    # Range queries: two entries of one level of each sparse table.
+    span = safe_last - first + 1
+    row = t.span_row[span]
+    a, b = row + first, row + safe_last - t.span_back[span]
+    inside = xp.where(has_inside, xp.minimum(t.least[a], t.least[b]), math.inf)
+    inside_low = xp.where(has_inside, xp.maximum(t.highest_low[a], t.highest_low[b]),
+                          -math.inf)
+    inside_high = xp.where(has_inside, xp.minimum(t.lowest_high[a], t.lowest_high[b]),
+                           math.inf)
     unassessed = has_inside * (t.unassessed_before[safe_last + 1]
                                - t.unassessed_before[first])
-    at_low = xp.where(ok_low, at_low, math.inf)
-    at_high = xp.where(ok_high, at_high, math.inf)
-    least = xp.minimum(inside, xp.minimum(at_low, at_high))
+    least_low = xp.where(ok_low, least_low, math.inf)
+    least_high = xp.where(ok_high, least_high, math.inf)
+    least = xp.minimum(inside, xp.minimum(least_low, least_high))
     speed_low = xp.maximum(inside_low, xp.maximum(lo_low, lo_high))
     speed_high = xp.minimum(inside_high, xp.minimum(hi_low, hi_high))
     return least, ok_low & ok_high & (unassessed == 0), speed_low, speed_high
 
 
-def _least_over_arcs(xp, t, theta_low, width, speed):
-    """(least V_cr over the assessed part of each arc, whole arc assessed).
+def _least_on_arc(xp, arc, speed):
+    """(least V_cr over the assessed part of each arc, whole arc assessed) from
+    :func:`_arc_between`.
 
     A ``speed`` [m/s] outside the valid speed range of the arc's assessed nodes makes the
     arc not assessed at that speed; nan skips that check.
     """
-    least, assessed, speed_low, speed_high = _arcs(xp, t, theta_low, width)
+    least, assessed, speed_low, speed_high = arc
     speed_inside = ((speed >= speed_low) & (speed <= speed_high)) | (speed != speed)
     whole = assessed & speed_inside
     none = ((least == math.inf) & xp.logical_not(whole)) | xp.logical_not(speed_inside)
     return xp.where(none, math.nan, least), whole
+
+
+def _least_over_arcs(xp, t, theta_low, width, speed):
+    """(least V_cr over each arc [theta_low, theta_low + width] [rad], whole arc assessed
+    at ``speed``)."""
+    low, high = _arc_ends(xp, theta_low, width)
+    at_low, at_high = xp.read(t, low, high)
+    return _least_on_arc(xp, _arc_between(xp, t, high, at_low, at_high), speed)
+
+
+def _assess(xp, t, theta, speed, theta_low, width, arc_speed):
+    """The margin at theta and V (:func:`_margin_at`) and the least V_cr over the arc
+    [theta_low, theta_low + width] at ``arc_speed`` (:func:`_least_on_arc`), from one
+    read of the three angles."""
+    low, high = _arc_ends(xp, theta_low, width)
+    at_theta, at_low, at_high = xp.read(t, theta, low, high)
+    return (_margin_at(xp, t, theta, speed, at_theta),
+            _least_on_arc(xp, _arc_between(xp, t, high, at_low, at_high), arc_speed))
 
 
 def sparse_table(values: np.ndarray, combine: Callable[[np.ndarray, np.ndarray], np.ndarray],

@@ -616,9 +616,8 @@ class WindMonitor:
         speed = wind.reference_speed
         stay = self.stays[index]
         ev = stay.evaluator
-        theta = ev.theta_from_direction(wind.direction_from)
-        m = ev.evaluate(theta, speed)
-        least, spread_ok = ev.least_critical_speed(theta - half, 2.0 * half, speed)
+        m, least, spread_ok = ev.assess(ev.theta_from_direction(wind.direction_from), speed,
+                                        half)
         if math.isnan(least):
             least_margin = peak = math.nan
         else:
@@ -649,8 +648,8 @@ class WindMonitor:
         speed = wind.reference_speed
         ev = batch.evaluator
         theta = theta_from_direction(wind.direction_from, batch.bearings)
-        m = ev.evaluate_batch(theta, speed)
-        least, spread_ok = ev.least_critical_speed_batch(theta - half, 2.0 * half, speed)
+        m = ev.assess_batch(theta, speed, half)
+        least = m["least_critical_speed"]
         with np.errstate(invalid="ignore"):
             least_margin = least - speed  # nan stays nan
             peak = speed / least
@@ -666,8 +665,7 @@ class WindMonitor:
                 wind, name, self.levels[name], _LEVELS[codes[k]], float(driving[k]), reason,
                 float(m["beta"][k]))))
         batch.codes = codes
-        m.update(least_critical_speed=least, least_margin=least_margin,
-                 peak_utilization=peak, spread_assessed=spread_ok, level=codes)
+        m.update(least_margin=least_margin, peak_utilization=peak, level=codes)
         return m
 
     def _change(self, wind: WindAverage, name: str, previous: Level, level: Level,

@@ -733,7 +733,7 @@ class StayArrays:
     peak_utilization: np.ndarray
     spread_assessed: np.ndarray
     level: np.ndarray
-    margin: dict[str, np.ndarray] | None = None  # evaluate_batch at the mean direction
+    margin: dict[str, np.ndarray] | None = None  # assess_batch at the mean direction
     driving: np.ndarray | None = None  # the utilisation that drove the levels
 
 
@@ -743,10 +743,14 @@ def stay_arrays(evaluator: MarginEvaluator, wind: Averages, settings: MonitorSet
     theta = evaluator.theta_from_direction_batch(wind.direction_from)
     half = np.minimum(settings.spread_factor * wind.direction_sigma, math.pi)
     speed = wind.reference_speed
-    least, whole = evaluator.least_critical_speed_batch(theta - half, 2.0 * half, speed)
+    if with_mean:
+        mean = evaluator.assess_batch(theta, speed, half)
+        least, whole = mean["least_critical_speed"], mean["spread_assessed"]
+    else:
+        mean = None
+        least, whole = evaluator.least_critical_speed_batch(theta - half, 2.0 * half, speed)
     with np.errstate(invalid="ignore", divide="ignore"):
         least_margin, peak = least - speed, speed / least
-    mean = evaluator.evaluate_batch(theta, speed) if with_mean else None
     return StayArrays(theta, least, least_margin, peak, whole,
                       np.zeros(len(theta), np.int8), mean)
 

@@ -574,6 +574,49 @@ def test_evaluator_least_critical_speed_arcs(seed_only_model, evaluator, low_deg
         assert got == pytest.approx(least, rel=1e-12)
 
 
+@pytest.mark.parametrize("which", ["seed_model", "seed_only_model"])
+def test_assess_is_evaluate_and_least_critical_speed_in_one_pass(which, request):
+    """The monitor's one call per wind (assess, assess_batch) gives what the margin and
+    the least V_cr over the spread give called apart, bit for bit: on nodes and a rounding
+    off them, arcs across north and across the whole circle, speeds outside the valid
+    range, and in a batch invalid samples next to valid ones."""
+    ev = MarginEvaluator(request.getfixturevalue(which))
+    rng = np.random.default_rng(11)
+    nodes = ev.node_angles()
+    theta = np.concatenate([rng.uniform(0.0, TWO_PI, 400), nodes[::7],
+                            np.nextafter(nodes[::7], 10.0), [0.0, TWO_PI - 1e-15]])
+    speed = rng.choice([0.0, 3.0, 12.0, 40.0, 59.9, 75.0], len(theta))
+    half = rng.choice([0.0, 1e-12, 0.02, 0.4, 2.5, math.pi], len(theta))
+
+    def same(a, b):
+        return np.array_equal(a, b, equal_nan=np.asarray(a).dtype.kind == "f")
+
+    for th, v, h in zip(theta.tolist(), speed.tolist(), half.tolist()):
+        margin, least, whole = ev.assess(th, v, h)
+        assert_bit_identical(margin, ev.evaluate(th, v))
+        expected = ev.least_critical_speed(th - h, 2.0 * h, v)
+        assert same(least, expected[0]) and whole == expected[1], (th, v, h)
+
+    bad_speed = speed.copy()
+    bad_speed[::13] = np.nan
+    bad_speed[5::17] = -1.0
+    bad_theta = theta.copy()
+    bad_theta[3::19] = TWO_PI
+    for th, v in ((theta, speed), (bad_theta, bad_speed)):
+        got = ev.assess_batch(th, v, half)
+        expected = ev.evaluate_batch(th, v)
+        expected["least_critical_speed"], expected["spread_assessed"] = (
+            ev.least_critical_speed_batch(th - half, 2.0 * half, v))
+        assert set(got) == set(expected)
+        for key, value in expected.items():
+            assert same(got[key], value), key
+    # One wind for many stays: theta an array, the speed and the spread scalars.
+    got = ev.assess_batch(theta, 12.0, 0.3)
+    least, whole = ev.least_critical_speed_batch(theta - 0.3, 0.6, 12.0)
+    assert same(got["least_critical_speed"], least) and same(got["spread_assessed"], whole)
+    assert same(got["damping_ratio"], ev.evaluate_batch(theta, 12.0)["damping_ratio"])
+
+
 def test_level_source_mean_vs_least(seed_only_model, evaluator):
     # mean direction in the flat part of the sector, spread reaching the steep part
     rng = np.random.default_rng(3)
@@ -941,7 +984,7 @@ def test_batch_path_equals_the_one_by_one_path(seed_model, seed_only_model, monk
     expected = [feed(reference, t, v, d) for t, v, d in wind]
     # The batched monitor never takes the one-by-one lookups, except for the lone stay.
     lone = stays[-1].evaluator
-    for method in ("evaluate", "least_critical_speed"):
+    for method in ("assess", "evaluate", "least_critical_speed"):
         original = getattr(MarginEvaluator, method)
 
         def only_lone(self, *args, _original=original):
