@@ -111,6 +111,7 @@ _SCALAR = SimpleNamespace(
     logical_not=operator.not_,
     floor_index=int,
     insertion=bisect.bisect_right,
+    rows=operator.getitem,
 )
 #: numpy arrays: the same arithmetic over a batch.
 _VECTOR = SimpleNamespace(
@@ -124,7 +125,13 @@ _VECTOR = SimpleNamespace(
     logical_not=np.logical_not,
     floor_index=lambda x: np.asarray(x).astype(np.int64),
     insertion=lambda nodes, x: np.searchsorted(nodes, x, "right"),
+    rows=lambda table, index: _columns_first(table.take(index, axis=0)),
 )
+
+
+def _columns_first(rows: np.ndarray) -> np.ndarray:
+    """The rows looked up, column axis first (unpacked, one array per column)."""
+    return rows.transpose((rows.ndim - 1, *range(rows.ndim - 1)))
 
 
 def _unfold(count: int) -> np.ndarray:
@@ -160,22 +167,22 @@ def _conservative_copy(nodes: np.ndarray, assessed: np.ndarray,
 class _Tables(NamedTuple):
     """The unfolded table, as lists (scalar path) or arrays (batch path).
 
-    Segment k runs from node k to node k + 1. Each ``*_reading`` table holds two halves:
-    for a wind inside segment k (the first half: V_cr at its start with the no-onset
-    rule applied, both ends assessed, the valid speeds of both ends) and for a wind on
-    node k itself (the second half: that node's own values), so choosing one is index
-    arithmetic. ``damping`` rows are flat, each with two nan columns after the speed grid
+    Segment k runs from node k to node k + 1. ``reading`` and ``assessed`` hold two
+    halves: for a wind inside segment k (the first half: V_cr at its start with the
+    no-onset rule applied and its slope, the valid speeds of both ends, both ends
+    assessed) and for a wind on node k itself (the second half: that node's own values,
+    slope 0), so choosing one is index arithmetic. Where not assessed, V_cr reads inf
+    (the least over an arc leaves it out; a margin is not reported there). Tables of
+    rows (``geometry``, ``reading``, ``bounds``) give several values for one index in one
+    lookup. ``damping`` rows are flat, each with two nan columns after the speed grid
     (read above its top).
     """
 
     nodes: object
-    inverse_width: object
+    geometry: object  # rows (node angle [rad], 1 / width of the segment after it)
     pick_offset: object
-    reading: object
-    slope: object
-    assessed_reading: object
-    low_reading: object
-    high_reading: object
+    reading: object  # rows (V_cr at the start [m/s], slope [m/s], low, high speed [m/s])
+    assessed: object
     set_index: object
     damping: object
     columns: int
@@ -185,9 +192,7 @@ class _Tables(NamedTuple):
     cos_phi: float
     sin_phi: float
     count: int
-    least: object
-    highest_low: object
-    lowest_high: object
+    bounds: object  # rows of the sparse tables: least V_cr, highest low, lowest high speed
     unassessed_before: object
     span_row: object
     span_back: object
@@ -257,15 +262,17 @@ class MarginEvaluator:
         def readings(inside: np.ndarray, on_node: np.ndarray) -> np.ndarray:
             return np.concatenate([np.append(inside, on_node[-1]), on_node])
 
+        assessed_reading = readings(assessed[:-1] & assessed[1:], assessed)
         arrays = {
             "nodes": nodes,
-            "inverse_width": np.append(inverse_width, 0.0),
+            "geometry": np.column_stack([nodes, np.append(inverse_width, 0.0)]),
             "pick_offset": pick - np.arange(count),
-            "reading": readings(seg_start, critical),
-            "slope": np.append(seg_slope, 0.0),
-            "assessed_reading": readings(assessed[:-1] & assessed[1:], assessed),
-            "low_reading": readings(np.maximum(low[:-1], low[1:]), low),
-            "high_reading": readings(np.minimum(high[:-1], high[1:]), high),
+            "reading": np.column_stack([
+                np.where(assessed_reading, readings(seg_start, critical), np.inf),
+                np.where(assessed_reading, readings(seg_slope, np.zeros(count)), 0.0),
+                readings(np.maximum(low[:-1], low[1:]), low),
+                readings(np.minimum(high[:-1], high[1:]), high)]),
+            "assessed": assessed_reading,
             "set_index": np.asarray(table.deciding_set, dtype=np.int64)[source],
             "damping": np.hstack([damping, beyond]).ravel(),
             "columns": damping.shape[1] + 2,
@@ -275,9 +282,10 @@ class MarginEvaluator:
             "cos_phi": math.cos(inclination),
             "sin_phi": math.sin(inclination),
             "count": count,
-            "least": sparse_table(least_node, np.minimum, np.inf).ravel(),
-            "highest_low": sparse_table(low, np.maximum, -np.inf).ravel(),
-            "lowest_high": sparse_table(high, np.minimum, np.inf).ravel(),
+            "bounds": np.stack([sparse_table(least_node, np.minimum, np.inf),
+                                sparse_table(low, np.maximum, -np.inf),
+                                sparse_table(high, np.minimum, np.inf)], axis=-1
+                               ).reshape(-1, 3),
             "unassessed_before": np.concatenate(
                 [[0], np.cumsum(~assessed)]).astype(np.int64),
             # A range of ``span`` nodes is two overlapping runs of 2**level nodes: the
@@ -502,18 +510,19 @@ def _read(xp, t, theta):
     alike) into the two halves of each reading table, and the tables are unpacked once
     (a tuple, not attribute lookups): the scalar path stays at a few calls.
     """
-    (nodes, inverse_width, pick_offset, reading, slope, assessed, low, high) = t[:8]
+    nodes, geometry, pick_offset, reading, assessed = t[:5]
     above = xp.insertion(nodes, theta)
     i = above - 1
-    f = (theta - nodes[i]) * inverse_width[i]
+    node, inverse_width = xp.rows(geometry, i)
+    f = (theta - node) * inverse_width
     up = f > _NEAR_ONE
     on_node = up | (f < NODE_SNAP)
     i = i + up
     k = i + on_node * pick_offset[i]
     f = f * (1 - on_node)
     r = k + on_node * t.count
-    return (above, k, k + 1 - on_node, f, assessed[r], reading[r] + slope[k] * f, low[r],
-            high[r])
+    start, slope, low, high = xp.rows(reading, r)
+    return (above, k, k + 1 - on_node, f, assessed[r], start + slope * f, low, high)
 
 
 def _read_vector(t, *angles):
@@ -535,7 +544,7 @@ def _margin_at(xp, t, theta, speed, point):
     """(alpha, beta, direction assessed, speed in the valid range, V_cr, least damping
     ratio, deciding set index) at ``theta`` [rad] and V [m/s], ``point`` being the read
     of theta."""
-    set_index, damping, columns, speed_step, speed_top, speed_count, cos_phi, sin_phi = t[8:16]
+    set_index, damping, columns, speed_step, speed_top, speed_count, cos_phi, sin_phi = t[5:13]
     sin_t = xp.sin(theta)
     beta = xp.asin(sin_t * cos_phi)
     alpha = xp.atan2(sin_t * sin_phi, xp.cos(theta))
@@ -569,19 +578,17 @@ def _arc_between(xp, t, high, at_low, at_high):
     last = last - (t.nodes[last] == high)
     has_inside = first <= last
     safe_last = xp.where(has_inside, last, first)
-    # Range queries: two entries of one level of each sparse table.
+    # Range queries: two rows of one level of the sparse tables.
     span = safe_last - first + 1
     row = t.span_row[span]
-    a, b = row + first, row + safe_last - t.span_back[span]
-    inside = xp.where(has_inside, xp.minimum(t.least[a], t.least[b]), math.inf)
-    inside_low = xp.where(has_inside, xp.maximum(t.highest_low[a], t.highest_low[b]),
-                          -math.inf)
-    inside_high = xp.where(has_inside, xp.minimum(t.lowest_high[a], t.lowest_high[b]),
-                           math.inf)
+    least_a, low_a, high_a = xp.rows(t.bounds, row + first)
+    least_b, low_b, high_b = xp.rows(t.bounds, row + safe_last - t.span_back[span])
+    inside = xp.where(has_inside, xp.minimum(least_a, least_b), math.inf)
+    inside_low = xp.where(has_inside, xp.maximum(low_a, low_b), -math.inf)
+    inside_high = xp.where(has_inside, xp.minimum(high_a, high_b), math.inf)
     unassessed = has_inside * (t.unassessed_before[safe_last + 1]
                                - t.unassessed_before[first])
-    least_low = xp.where(ok_low, least_low, math.inf)
-    least_high = xp.where(ok_high, least_high, math.inf)
+    # An end not assessed reads V_cr = inf: it takes no part in the least.
     least = xp.minimum(inside, xp.minimum(least_low, least_high))
     speed_low = xp.maximum(inside_low, xp.maximum(lo_low, lo_high))
     speed_high = xp.minimum(inside_high, xp.minimum(hi_low, hi_high))
