@@ -186,23 +186,47 @@ class _CdrWriter:
         return b"".join(self.parts)
 
 
+class Float64MultiArrayEncoder:
+    """CDR (little endian) of std_msgs/msg/Float64MultiArray messages of one layout
+    (data_offset 0, ``length`` values): the layout is encoded once, so that each message
+    costs one copy of its data (the fleet message of a thousand stays has a 9 KB label).
+
+    Args:
+        dimensions: (label, size, stride) of each MultiArrayDimension.
+        length: the number of values of every message.
+    """
+
+    def __init__(self, dimensions: Sequence[tuple[str, int, int]], length: int) -> None:
+        out = _CdrWriter()
+        out.uint32(len(dimensions))
+        for label, size, stride in dimensions:
+            out.string(label)
+            out.uint32(size)
+            out.uint32(stride)
+        out.uint32(0)
+        out.uint32(length)
+        out._align(8)
+        self._head = out.data()
+        self.length = length
+
+    def encode(self, values: Sequence[float] | np.ndarray) -> bytes:
+        """The message holding ``values`` (``length`` floats)."""
+        data = np.ascontiguousarray(values, dtype="<f8")
+        if data.size != self.length:
+            raise ValueError(f"this layout holds {self.length} values, got {data.size}")
+        return self._head + data.tobytes()
+
+
 def encode_float64_multi_array(dimensions: Sequence[tuple[str, int, int]],
                                values: Sequence[float] | np.ndarray) -> bytes:
-    """CDR (little endian) of std_msgs/msg/Float64MultiArray (data_offset 0).
+    """CDR (little endian) of one std_msgs/msg/Float64MultiArray (data_offset 0).
 
     Args:
         dimensions: (label, size, stride) of each MultiArrayDimension.
         values: the data, any sequence of floats.
     """
-    out = _CdrWriter()
-    out.uint32(len(dimensions))
-    for label, size, stride in dimensions:
-        out.string(label)
-        out.uint32(size)
-        out.uint32(stride)
-    out.uint32(0)
-    out.float64_sequence(values)
-    return out.data()
+    values = np.ascontiguousarray(values, dtype="<f8").ravel()
+    return Float64MultiArrayEncoder(dimensions, values.size).encode(values)
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:

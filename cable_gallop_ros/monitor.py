@@ -236,7 +236,7 @@ class StayResults(Sequence):
 
     A batch of stays keeps its results as arrays; its StayResult objects are built on
     first access (the node needs them only when it publishes, at the output rate), and
-    :meth:`column` reads a field of every stay without building them.
+    :meth:`columns` reads fields of every stay without building them.
     """
 
     def __init__(self, count: int) -> None:
@@ -262,13 +262,14 @@ class StayResults(Sequence):
     def __iter__(self) -> Iterator[StayResult]:
         return iter(self._materialized())
 
-    def column(self, name: str) -> np.ndarray:
-        """Field ``name`` of every stay as floats (a level as its code)."""
-        out = np.empty(self._count)
+    def columns(self, names: Sequence[str]) -> np.ndarray:
+        """Fields ``names`` of every stay as floats (a level as its code): a row per stay,
+        a column per name."""
+        out = np.empty((self._count, len(names)))
         for index, result in self._single:
-            out[index] = float(getattr(result, name))
+            out[index] = [float(getattr(result, name)) for name in names]
         for batch, arrays in self._batches:
-            out[batch.positions] = arrays[name]
+            out[batch.positions] = np.column_stack([arrays[name] for name in names])
         return out
 
     def _materialized(self) -> list[StayResult]:
@@ -702,7 +703,7 @@ def fleet_layout(names: tuple[str, ...]) -> tuple[tuple[str, int, int], ...]:
 def fleet_values(update: Update) -> np.ndarray:
     """The fleet message's data for ``update``: row-major, one row per stay, the columns
     of :data:`FLEET_FIELDS` (level as its code, :class:`Level`)."""
-    return np.column_stack([update.stays.column(name) for name in FLEET_FIELDS]).ravel()
+    return update.stays.columns(FLEET_FIELDS).ravel()
 
 
 def published_values(result: StayResult) -> list[tuple[str, float]]:

@@ -77,7 +77,7 @@ from .monitor import (
     published_values,
 )
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
-from .recording import DIAGNOSTICS_TOPIC, fleet_message
+from .recording import DIAGNOSTICS_TOPIC, FleetMessages
 from .ros_process import ros_process
 from .session import MonitorSession
 from .status import (
@@ -322,6 +322,7 @@ class GallopMonitorNode(Node):
         # than the monitoring itself.
         self._quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self._names = tuple(stay.name for stay in stays)
+        self._fleet_messages = FleetMessages(self._names)
         self._index = {name: k for k, name in enumerate(self._names)}
         self._health_by_name = {entry.name: entry for entry in self._health.stays}
         self._fleet = self.create_publisher(Float64MultiArray, FLEET_TOPIC, 10,
@@ -643,7 +644,7 @@ class GallopMonitorNode(Node):
 
     def publish_update(self, update: Update) -> None:
         # The fleet message first: one message, at once, however many stays follow.
-        self._fleet.publish(fleet_message(update, self._names))
+        self._fleet.publish(self._fleet_messages.encode(update))
         # A newer update replaces one still being published: the stays not reached yet
         # get the newer values (under overload every stay still gets its turn).
         idle, self._pending = self._pending is None, update

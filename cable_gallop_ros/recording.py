@@ -18,11 +18,19 @@ from pathlib import Path
 from .bag import (
     BagError,
     BagWriter,
+    Float64MultiArrayEncoder,
     encode_float64,
-    encode_float64_multi_array,
     encode_string,
 )
-from .monitor import FLEET_TOPIC, StaySpec, Update, fleet_layout, fleet_values, published_values
+from .monitor import (
+    FLEET_FIELDS,
+    FLEET_TOPIC,
+    StaySpec,
+    Update,
+    fleet_layout,
+    fleet_values,
+    published_values,
+)
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 ALERTS = "alerts"
@@ -36,10 +44,19 @@ def output_topic(namespace: str, name: str) -> str:
     return f"{namespace}/{name}" if namespace else f"/{name}"
 
 
-def fleet_message(update: Update, names: tuple[str, ...]) -> bytes:
-    """CDR of the fleet message (std_msgs/Float64MultiArray) of ``update``, whose stays
-    are ``names``; the node publishes these bytes and the recorder writes them."""
-    return encode_float64_multi_array(fleet_layout(names), fleet_values(update))
+class FleetMessages:
+    """CDR of the fleet messages (std_msgs/Float64MultiArray) of the stays ``names``, in
+    that order: the node publishes these bytes and the recorder writes them. The layout,
+    which names every stay, is encoded once."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self._encoder = Float64MultiArrayEncoder(fleet_layout(names),
+                                                 len(names) * len(FLEET_FIELDS))
+
+    def encode(self, update: Update) -> bytes:
+        """The fleet message of ``update`` (whose stays are :attr:`names`)."""
+        return self._encoder.encode(fleet_values(update))
 
 
 def stay_metadata(stay: StaySpec) -> dict[str, str]:
@@ -104,7 +121,7 @@ class OutputRecorder:
         self._channels: dict[str, int] = {}
         self._waiting = wait_for_clock
         self._held_alert: str | None = None
-        self._names: tuple[str, ...] | None = None  # the stays, in the fleet message's order
+        self._fleet: FleetMessages | None = None  # made at the first update (its stays)
         # Records waiting behind a /diagnostics array being encoded (its data still None).
         self._held: collections.deque[list] = collections.deque()
 
@@ -176,11 +193,11 @@ class OutputRecorder:
                 topic = output_topic(self.namespace, f"{result.name}/{suffix}")
                 self._guarded(self._write, topic, "std_msgs/msg/Float64", "reliable", t_ns,
                               encode_float64(value))
-        if self._names is None:
-            self._names = tuple(result.name for result in update.stays)
+        if self._fleet is None:
+            self._fleet = FleetMessages(tuple(result.name for result in update.stays))
         self._guarded(self._write, output_topic(self.namespace, FLEET_TOPIC),
                       "std_msgs/msg/Float64MultiArray", "reliable", t_ns,
-                      fleet_message(update, self._names))
+                      self._fleet.encode(update))
 
     def record_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
         """The health values of one analysed window of ``stay`` (topic suffix, value), at the

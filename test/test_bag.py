@@ -27,6 +27,7 @@ from cable_gallop_ros.bag import (
     QOS_PROFILES,
     BagError,
     BagWriter,
+    Float64MultiArrayEncoder,
     ReadReport,
     bag_size,
     decode_scalar,
@@ -400,6 +401,26 @@ def test_float64_multi_array_cdr_reads_back_with_rclpy_and_rosbags(tmp_path):
         got = reader.deserialize(raw, connection.msgtype)
     assert [(d.label, d.size, d.stride) for d in got.layout.dim] == dimensions
     assert _bits(got.data) == _bits(values)
+
+
+def test_a_float64_multi_array_encoder_keeps_its_layout_for_every_message():
+    """The node encodes the fleet layout once and each update's values after it: with
+    labels whose lengths need padding before the data and none, every message reads back
+    with rclpy, and values of another length are refused."""
+    serialization = pytest.importorskip("rclpy.serialization")
+    from std_msgs.msg import Float64MultiArray
+
+    for label in ("stay: a", "stay: ab", "stay: abc", "stay: abcd"):
+        dimensions = [(label, 2, 4), ("field: x,y", 2, 2)]
+        encoder = Float64MultiArrayEncoder(dimensions, 4)
+        for values in ([1.0, 2.0, 3.0, 4.0], [math.nan, -0.0, 5e-324, -math.inf]):
+            data = encoder.encode(tuple(values))
+            assert data == encode_float64_multi_array(dimensions, values)
+            message = serialization.deserialize_message(data, Float64MultiArray)
+            assert [(d.label, d.size, d.stride) for d in message.layout.dim] == dimensions
+            assert _bits(message.data) == _bits(values)
+        with pytest.raises(ValueError, match="holds 4 values, got 3"):
+            encoder.encode([1.0, 2.0, 3.0])
 
 
 def _bits(values) -> bytes:
