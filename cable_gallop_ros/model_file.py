@@ -327,7 +327,9 @@ def _model_from_payload(p: dict, r: _Reader) -> PrecomputedModel:
     try:
         if n == 0 or not all(isinstance(x, str) for x in labels):
             raise ValueError("empty")
-        parse_mode_labels(labels)
+        # A selection skips blank items and trims labels; a file's labels must be exact.
+        if parse_mode_labels(labels) != labels:
+            raise ValueError("not canonical")
     except ValueError:
         raise r.fail("galerkin.labels", "must be a non-empty list of mode labels") from None
     families = r.array(p, "galerkin.families", (n,), integer=True).astype(int)

@@ -428,6 +428,14 @@ def _damping_rows_shifted(p):
     p["direction_table"]["damping_rows"][0] += 1
 
 
+def _label_empty(p):
+    p["galerkin"]["labels"][0] = ""
+
+
+def _label_padded(p):
+    p["galerkin"]["labels"][0] = " " + p["galerkin"]["labels"][0]
+
+
 def _aero_cd_negative(p):
     p["aero_sets"][0]["cd"] = [-x for x in p["aero_sets"][0]["cd"]]
 
@@ -453,6 +461,9 @@ MALFORMED = [
      "where assessed"),
     ("bearing-1e300", _bearing_huge, "orientation.chord_bearing_deg", "[0, 360]"),
     ("unknown-family", _families_bad, "galerkin.families", "0 for v modes and 1 for w modes"),
+    # A mode selection skips blanks and trims labels; a model file's labels must be exact.
+    ("label-empty", _label_empty, "galerkin.labels", "non-empty list of mode labels"),
+    ("label-padded", _label_padded, "galerkin.labels", "non-empty list of mode labels"),
     ("inclination-90", _inclination_90, "orientation.chord_inclination_deg", "[0, 90)"),
     ("negative-speed-factor", _negative_speed_factor, "speed_factor", "(0, 5]"),
     ("huge-speed-factor", _huge_speed_factor, "speed_factor", "(0, 5]"),
