@@ -169,13 +169,6 @@ class _CdrWriter:
         self.parts.append(b"\x00" * pad + struct.pack("<I", len(raw)) + raw)
         self.size += pad + 4 + len(raw)
 
-    def float64_sequence(self, values) -> None:
-        data = np.ascontiguousarray(values, dtype="<f8").tobytes()
-        self.uint32(len(data) // 8)
-        self._align(8)
-        self.parts.append(data)
-        self.size += len(data)
-
     def float64s(self, values) -> None:
         raw = struct.pack(f"<{len(values)}d", *values)
         self._align(8)

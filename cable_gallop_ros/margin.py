@@ -455,9 +455,7 @@ class MarginEvaluator:
                                                np.asarray(width, dtype=float))
         t = self._arrays
         with np.errstate(invalid="ignore"):
-            low, high = _arc_ends(_VECTOR, theta_low, width)
-            _, _, speed_low, speed_high = _arc_between(_VECTOR, t, high, *_VECTOR.read(
-                t, low, high))
+            (_, _, speed_low, speed_high), _ = _arc(_VECTOR, t, theta_low, width)
         return speed_low, speed_high
 
 
@@ -609,22 +607,27 @@ def _least_on_arc(xp, arc, speed):
     return xp.where(none, math.nan, least), whole
 
 
+def _arc(xp, t, theta_low, width, *also):
+    """(:func:`_arc_between` of the arcs [theta_low, theta_low + width] [rad], the reads
+    of the angles ``also``): the arcs' ends and those angles read in one pass."""
+    low, high = _arc_ends(xp, theta_low, width)
+    at_low, at_high, *reads = xp.read(t, low, high, *also)
+    return _arc_between(xp, t, high, at_low, at_high), reads
+
+
 def _least_over_arcs(xp, t, theta_low, width, speed):
     """(least V_cr over each arc [theta_low, theta_low + width] [rad], whole arc assessed
     at ``speed``)."""
-    low, high = _arc_ends(xp, theta_low, width)
-    at_low, at_high = xp.read(t, low, high)
-    return _least_on_arc(xp, _arc_between(xp, t, high, at_low, at_high), speed)
+    arc, _ = _arc(xp, t, theta_low, width)
+    return _least_on_arc(xp, arc, speed)
 
 
 def _assess(xp, t, theta, speed, theta_low, width, arc_speed):
     """The margin at theta and V (:func:`_margin_at`) and the least V_cr over the arc
     [theta_low, theta_low + width] at ``arc_speed`` (:func:`_least_on_arc`), from one
     read of the three angles."""
-    low, high = _arc_ends(xp, theta_low, width)
-    at_theta, at_low, at_high = xp.read(t, theta, low, high)
-    return (_margin_at(xp, t, theta, speed, at_theta),
-            _least_on_arc(xp, _arc_between(xp, t, high, at_low, at_high), arc_speed))
+    arc, (at_theta,) = _arc(xp, t, theta_low, width, theta)
+    return _margin_at(xp, t, theta, speed, at_theta), _least_on_arc(xp, arc, arc_speed)
 
 
 def sparse_table(values: np.ndarray, combine: Callable[[np.ndarray, np.ndarray], np.ndarray],

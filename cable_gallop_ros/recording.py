@@ -50,12 +50,11 @@ class FleetMessages:
     which names every stay, is encoded once."""
 
     def __init__(self, names: tuple[str, ...]) -> None:
-        self.names = names
         self._encoder = Float64MultiArrayEncoder(fleet_layout(names),
                                                  len(names) * len(FLEET_FIELDS))
 
     def encode(self, update: Update) -> bytes:
-        """The fleet message of ``update`` (whose stays are :attr:`names`)."""
+        """The fleet message of ``update`` (whose stays are the ``names`` given)."""
         return self._encoder.encode(fleet_values(update))
 
 
