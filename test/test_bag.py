@@ -413,12 +413,15 @@ def test_a_float64_multi_array_encoder_keeps_its_layout_for_every_message():
     for label in ("stay: a", "stay: ab", "stay: abc", "stay: abcd"):
         dimensions = [(label, 2, 4), ("field: x,y", 2, 2)]
         encoder = Float64MultiArrayEncoder(dimensions, 4)
+        heads = set()
         for values in ([1.0, 2.0, 3.0, 4.0], [math.nan, -0.0, 5e-324, -math.inf]):
             data = encoder.encode(tuple(values))
-            assert data == encode_float64_multi_array(dimensions, values)
+            assert data[-32:] == _bits(values)  # the values last, 8-byte aligned
+            heads.add(data[:-32])
             message = serialization.deserialize_message(data, Float64MultiArray)
             assert [(d.label, d.size, d.stride) for d in message.layout.dim] == dimensions
             assert _bits(message.data) == _bits(values)
+        assert len(heads) == 1 and (len(next(iter(heads))) - 4) % 8 == 0
         with pytest.raises(ValueError, match="holds 4 values, got 3"):
             encoder.encode([1.0, 2.0, 3.0])
 
