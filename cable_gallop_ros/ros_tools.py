@@ -14,7 +14,9 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Collection
 from pathlib import Path
 
 from .errors import UserError
@@ -253,15 +255,17 @@ def run_demo(model_path: Path, bag_path: Path, rate: float, namespace: str = "/b
                                  latched)
     listener.create_subscription(
         Clock, "/clock", lambda m: printer.clock(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
-        100)
+        clock_qos())
     played: dict = {}
     failure: list[BaseException] = []
 
     def play() -> None:
         try:
-            played.update(play_bag(bag_path, rate=rate, clock_rate=DEFAULT_CLOCK_RATE, remap={
-                "/wind/speed": f"{namespace}/wind/speed",
-                "/wind/direction": f"{namespace}/wind/direction"}, should_stop=stopped))
+            played.update(play_bag(
+                bag_path, rate=rate, clock_rate=DEFAULT_CLOCK_RATE, clock_all_topics=True,
+                remap={"/wind/speed": f"{namespace}/wind/speed",
+                       "/wind/direction": f"{namespace}/wind/direction"},
+                should_stop=stopped))
         except Exception as exc:  # noqa: BLE001 - reported by the main thread
             failure.append(exc)
 
@@ -344,6 +348,76 @@ def _stamp(clock_msg, t_ns: int):
 DEFAULT_CLOCK_RATE = 40.0  # Hz, as `ros2 bag play --clock`
 
 
+def clock_qos():
+    """The QoS of /clock as ``ros2 bag play`` offers it (rclcpp's ClockQoS): keep the last
+    one, best effort, volatile. rclpy's use_sim_time subscribes best effort too; a
+    reliable subscriber does not match it."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class _BagTimeline:
+    """The bag time the playback has reached [ns]: from the first played message's log
+    time it runs at ``rate`` times the steady clock, and stands still while the playback
+    pauses (waiting for a subscriber). Read by the /clock thread, set by the player."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+        self._lock = threading.Lock()
+        self.begin_ns: int | None = None  # bag time at wall_start
+        self.wall_start = 0.0  # time.monotonic() [s]
+        self._paused_at: float | None = None
+
+    def start(self, begin_ns: int) -> None:
+        """A pass over the bag starts at bag time ``begin_ns``, now."""
+        with self._lock:
+            self.begin_ns, self.wall_start, self._paused_at = begin_ns, time.monotonic(), None
+
+    def pause(self) -> None:
+        with self._lock:
+            self._paused_at = time.monotonic()
+
+    def resume(self) -> None:
+        """Go on from where the pause stopped the bag's time."""
+        with self._lock:
+            if self._paused_at is not None:
+                self.wall_start += time.monotonic() - self._paused_at
+                self._paused_at = None
+
+    def wall_time_of(self, t_ns: int) -> float:
+        """When bag time ``t_ns`` plays [s, time.monotonic()]."""
+        with self._lock:
+            return self.wall_start + (t_ns - self.begin_ns) / 1e9 / self.rate
+
+    def now_ns(self) -> int | None:
+        """The bag time now (None before the first message)."""
+        with self._lock:
+            if self.begin_ns is None:
+                return None
+            wall = self._paused_at if self._paused_at is not None else time.monotonic()
+            return self.begin_ns + int((wall - self.wall_start) * self.rate * 1e9)
+
+
+def _publish_clock_steadily(publish, timeline: _BagTimeline, rate_hz: float,
+                            done: threading.Event) -> None:
+    """Publish the timeline's bag time every 1 / ``rate_hz`` s of wall time, on a fixed
+    schedule (ticks missed by a late wake-up are skipped, not sent in a burst), until
+    ``done``."""
+    period = 1.0 / rate_hz
+    next_tick = time.monotonic()
+    while not done.wait(max(0.0, next_tick - time.monotonic())):
+        t_ns = timeline.now_ns()
+        if t_ns is not None:
+            publish(t_ns)
+        next_tick += period
+        now = time.monotonic()
+        if next_tick < now:
+            next_tick += math.ceil((now - next_tick) / period) * period
+
+
 def _playback_qos(recorded: dict):
     """The QoS to offer for a recorded topic: what its publishers offered (reliable
     when unknown: it matches best-effort and reliable subscribers alike)."""
@@ -363,7 +437,8 @@ LONG_GAP = 10.0  # s of wall time: a wait this long in play is announced
 def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 0.0,
              clock_rate: float | None = None, topics: set[str] | None = None,
              remap: dict[str, str] | None = None, should_stop=None, echo=None,
-             wait_for_subscribers: float = 0.0) -> dict:
+             wait_for_subscribers: float = 0.0, clock_topics: Collection[str] = (),
+             clock_all_topics: bool = False) -> dict:
     """Publish a bag's messages into the ROS graph with their recorded timing.
 
     Args:
@@ -372,8 +447,12 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
         loop: start again at the end.
         start_offset: skip this many seconds [s] of the bag's start.
         clock_rate: publish /clock (for use_sim_time) this many times per second of
-            wall time [Hz], across gaps in the bag too, and with each message's log
-            time; None = no /clock.
+            wall time [Hz], from a steady timer independent of the messages (across gaps
+            in the bag too), with the QoS of :func:`clock_qos`; None = no timer.
+        clock_topics, clock_all_topics: also publish /clock with the log time of each
+            message of these topics (or of every topic) just before it, as ``ros2 bag
+            play --clock-topics`` / ``--clock-topics-all``: a use_sim_time node then
+            receives each message at its recorded time exactly.
         topics: only these topics (default all with an installed type).
         remap: topic renames {recorded: published}.
         should_stop: optional callable() -> bool.
@@ -410,9 +489,25 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
     publishers: dict[str, object] = {}
     skipped: dict[str, str] = {}
     warnings: list[str] = []
-    clock_pub = node.create_publisher(Clock, "/clock", 10) if clock_rate else None
+    on_messages = clock_all_topics or bool(clock_topics)
+    clock_pub = (node.create_publisher(Clock, "/clock", clock_qos())
+                 if clock_rate or on_messages else None)
+    clock_lock = threading.Lock()  # the timer thread and the player both publish /clock
     clock_msg = Clock()
-    clock_period = 1.0 / clock_rate if clock_rate else math.inf
+
+    def publish_clock(t_ns: int) -> None:
+        with clock_lock:
+            clock_pub.publish(_stamp(clock_msg, t_ns))
+
+    timeline = _BagTimeline(rate)
+    clock_done = threading.Event()
+    clock_thread = None
+    if clock_rate:
+        clock_thread = threading.Thread(
+            target=_publish_clock_steadily, args=(publish_clock, timeline, clock_rate,
+                                                  clock_done),
+            name="play-clock", daemon=True)
+        clock_thread.start()
     published = loops = 0
     losses: list[str] = []
     offset_ns = int(round(start_offset * 1e9))
@@ -420,17 +515,10 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
     def stopped() -> bool:
         return should_stop is not None and should_stop()
 
-    def wait_until(target_ns: int, begin_ns: int, wall_start: float) -> bool:
-        """Sleep until bag time ``target_ns`` plays, publishing /clock on the way;
-        False if told to stop."""
-        next_clock = time.monotonic() if clock_pub is not None else math.inf
-        while (remaining := wall_start + (target_ns - begin_ns) / 1e9 / rate
-               - time.monotonic()) > 0:
-            if clock_pub is not None and time.monotonic() >= next_clock:
-                now_ns = begin_ns + int((time.monotonic() - wall_start) * rate * 1e9)
-                clock_pub.publish(_stamp(clock_msg, min(now_ns, target_ns)))
-                next_clock += clock_period
-            time.sleep(max(0.0, min(remaining, 0.05, next_clock - time.monotonic())))
+    def wait_until(target_ns: int) -> bool:
+        """Sleep until bag time ``target_ns`` plays; False if told to stop."""
+        while (remaining := timeline.wall_time_of(target_ns) - time.monotonic()) > 0:
+            time.sleep(min(remaining, 0.05))
             if stopped():
                 return False
         return True
@@ -438,7 +526,7 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
     try:
         while True:
             report = ReadReport()
-            begin_ns = wall_start = None
+            begin_ns = started = None
             played_this_pass = 0
             for msg in read_bag(path, report):
                 if topics is not None and msg.topic not in topics:
@@ -447,13 +535,14 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
                     begin_ns = msg.log_time + offset_ns  # bag time that plays first
                 if msg.log_time < begin_ns:
                     continue
-                if wall_start is None:
-                    wall_start = time.monotonic()
-                gap = wall_start + (msg.log_time - begin_ns) / 1e9 / rate - time.monotonic()
+                if started is None:
+                    started = True
+                    timeline.start(begin_ns)
+                gap = timeline.wall_time_of(msg.log_time) - time.monotonic()
                 if gap > LONG_GAP:  # a bag can hold a gap of days: say why nothing plays
                     say(f"# next message ({msg.topic}) in {gap:.3g} s of wall time "
                         f"(bag time +{(msg.log_time - begin_ns) / 1e9:.6g} s)")
-                if not wait_until(msg.log_time, begin_ns, wall_start):
+                if not wait_until(msg.log_time):
                     return {"published": published, "loops": loops, "skipped_types": skipped,
                             "losses": losses, "warnings": warnings}
                 publisher = publishers.get(msg.topic)
@@ -467,15 +556,16 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
                     publisher = publishers[msg.topic] = node.create_publisher(
                         cls, remap.get(msg.topic, msg.topic),
                         _playback_qos(report.qos.get(msg.topic, {})))
+                    timeline.pause()
                     paused = time.monotonic()
                     while (publisher.get_subscription_count() == 0 and not stopped()
                            and time.monotonic() - paused < wait_for_subscribers):
                         time.sleep(0.01)
-                    wall_start += time.monotonic() - paused
+                    timeline.resume()
                 if publisher is None:
                     continue
-                if clock_pub is not None:
-                    clock_pub.publish(_stamp(clock_msg, msg.log_time))
+                if clock_all_topics or msg.topic in clock_topics:
+                    publish_clock(msg.log_time)
                 publisher.publish(msg.data)
                 published += 1
                 played_this_pass += 1
@@ -488,6 +578,9 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
             if not loop or stopped():
                 break
     finally:
+        clock_done.set()
+        if clock_thread is not None:
+            clock_thread.join()
         node.destroy_node()
         if owns:
             rclpy.try_shutdown()

@@ -232,8 +232,9 @@ def record_floats(probe: Probe, topic: str) -> list[float]:
 
 def play_under_sim_time(probe: Probe, bag: Path, remap: dict[str, str], until,
                         rate: float = 100.0, clock_rate: float = 200.0) -> None:
-    """Play ``bag`` into the graph (with /clock, ``rate`` times real time) from a thread
-    while ``probe`` spins; then spin until ``until()`` holds (at most 10 s: a node's last
+    """Play ``bag`` into the graph (``rate`` times real time; /clock from the timer and
+    with every message, so that the node's sample times are the recorded ones) from a
+    thread while ``probe`` spins; then spin until ``until()`` holds (at most 10 s: a node's last
     outputs may come from a worker shortly after the last sample) and 1 s more. Each
     topic waits for its subscriber first (at 100x a second of discovery is 100 s of
     bag). The player is stopped whatever happens."""
@@ -241,7 +242,8 @@ def play_under_sim_time(probe: Probe, bag: Path, remap: dict[str, str], until,
 
     stop = threading.Event()
     player = threading.Thread(target=lambda: play_bag(
-        bag, rate=rate, clock_rate=clock_rate, remap=remap, should_stop=stop.is_set,
+        bag, rate=rate, clock_rate=clock_rate, clock_all_topics=True, remap=remap,
+        should_stop=stop.is_set,
         wait_for_subscribers=STARTUP_TIMEOUT), daemon=True)
     player.start()
     try:

@@ -45,6 +45,7 @@ def bag(tmp_path):
 
 def _play_and_listen(ros, bag, topic, **options):
     """Play in a thread; collect (arrival time, value) on ``topic`` and /clock stamps."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
 
@@ -52,8 +53,11 @@ def _play_and_listen(ros, bag, topic, **options):
     received, clocks = [], []
     node.create_subscription(Float64, topic, lambda m: received.append(
         (time.monotonic(), m.data)), 100)
+    # best effort as the player offers it (a reliable subscriber would not match); a deep
+    # history so that ticks arriving within one spin are all kept
     node.create_subscription(Clock, "/clock", lambda m: clocks.append(
-        m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
+        (time.monotonic(), m.clock.sec * 1_000_000_000 + m.clock.nanosec)),
+        QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT))
     stop = threading.Event()
     result = {}
     if options.pop("stop_after", None) is not None:
@@ -88,17 +92,58 @@ def test_start_offset_skips_the_bag_start_and_rate_speeds_it_up(ros, bag):
     assert "no_such_pkg/msg/Thing" in result["skipped_types"]["/play/thing"]
 
 
-def test_clock_runs_steadily_through_the_bag_and_stamps_every_message(ros, bag):
-    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=2.0,
-                                         clock_rate=40.0)
+def test_clock_ticks_at_its_rate_with_the_clock_qos_independent_of_the_messages(ros, bag):
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    offered = []
+
+    def qos_of_clock() -> bool:  # sampled by the player's should_stop while it plays
+        offered.extend(info.qos_profile for info in probe.get_publishers_info_by_topic("/clock"))
+        return False
+
+    probe = ros.create_node(f"clock_qos_probe_{os.getpid()}")
+    try:
+        _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=1.0,
+                                             clock_rate=40.0, should_stop=qos_of_clock)
+    finally:
+        probe.destroy_node()
     assert result["published"] == 20
+    stamps = [t for _, t in clocks]
+    assert stamps == sorted(stamps) and T0 <= stamps[0] <= stamps[-1] <= T0 + 2_000_000_000
     message_times = {T0 + k * 100_000_000 for k in range(20)}
-    assert message_times <= set(clocks)  # /clock with each message
-    assert clocks == sorted(clocks) and T0 <= clocks[0] and clocks[-1] == max(message_times)
-    # ... and at 40 Hz of wall time in between: 1.9 s of bag at 2x is ~0.95 s, so about
-    # 38 ticks besides the 20 message stamps (loose bounds: a shared machine).
-    between = [c for c in clocks if c not in message_times]
+    assert not message_times & set(stamps)  # the timer's, not the messages' times
+    # 1.9 s of bag at 1x: about 76 ticks; the rate from their arrival times (a shared
+    # machine: loose bounds, and best effort may drop one)
+    arrivals = [a for a, _ in clocks]
+    measured = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+    assert 30.0 < measured < 50.0, measured
+    assert len(clocks) >= 55, len(clocks)
+    # the bag time advances with the wall time at the playback rate between ticks
+    pace = (stamps[-1] - stamps[0]) / 1e9 / (arrivals[-1] - arrivals[0])
+    assert 0.8 < pace < 1.2, pace
+    # (discovery carries reliability and durability, not the history depth)
+    assert offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT
+                           and q.durability == DurabilityPolicy.VOLATILE
+                           for q in offered), [(q.reliability, q.durability) for q in offered]
+
+
+def test_clock_topics_all_stamps_every_message_besides_the_timer(ros, bag):
+    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=2.0,
+                                         clock_rate=40.0, clock_all_topics=True)
+    assert result["published"] == 20
+    stamps = [t for _, t in clocks]
+    message_times = {T0 + k * 100_000_000 for k in range(20)}
+    assert message_times <= set(stamps)  # /clock with each message
+    # ... and the timer's ticks in between: 1.9 s of bag at 2x is ~0.95 s, ~38 ticks
+    between = [c for c in stamps if c not in message_times]
     assert 20 <= len(between) <= 60, len(between)
+
+
+def test_clock_topics_stamp_only_their_messages_and_no_timer_without_a_rate(ros, bag):
+    _, clocks, result = _play_and_listen(ros, bag, "/play/value", rate=4.0,
+                                         clock_topics={"/play/value"})
+    assert result["published"] == 20
+    assert sorted(t for _, t in clocks) == [T0 + k * 100_000_000 for k in range(20)]
 
 
 def test_loop_starts_again_until_stopped(ros, bag):

@@ -22,7 +22,7 @@ from mcap.reader import make_reader
 
 from cable_gallop_ros.bag.encoding import decode_string
 from cable_gallop_ros.bag.reading import ReadReport, read_bag
-from cable_gallop_ros.ros_tools import play_bag
+from cable_gallop_ros.ros_tools import clock_qos, play_bag
 
 STAY = "seed_2c"
 BAGS = Path(__file__).resolve().parents[1] / "bags"
@@ -176,7 +176,7 @@ def test_stale_during_a_dropout_comes_on_sim_time_and_nothing_is_stamped_before_
     clock = [0]
     seen: list[tuple[str, int]] = []  # (anemometer level, sim time at arrival)
     probe.node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(
-        0, m.clock.sec * NS + m.clock.nanosec), 100)
+        0, m.clock.sec * NS + m.clock.nanosec), clock_qos())
     probe.node.create_subscription(String, f"{ns}/alerts", lambda m: seen.append(
         (json.loads(m.data)["anemometer"], clock[0])), rh.latched_qos())
     stop = threading.Event()

@@ -165,7 +165,9 @@ def cmd_play(args: argparse.Namespace) -> int:
         result = play_bag(args.bag, rate=args.rate, loop=args.loop,
                           start_offset=args.start_offset, clock_rate=args.clock,
                           topics=set(args.topics) if args.topics else None, remap=remap,
-                          should_stop=stop, echo=_stderr)
+                          should_stop=stop, echo=_stderr,
+                          clock_topics=frozenset(args.clock_topics),
+                          clock_all_topics=args.clock_topics_all)
     _stopped_by(stop)
     _stderr(f"published {result['published']} messages ({result['loops']} pass(es))")
     for loss in result["losses"]:
@@ -225,8 +227,14 @@ def add_parsers(sub) -> None:
     p.add_argument("--loop", action="store_true")
     p.add_argument("--start-offset", type=float, default=0.0, help="skip this much [s]")
     p.add_argument("--clock", type=float, nargs="?", const=DEFAULT_CLOCK_RATE, metavar="HZ",
-                   help="publish /clock for use_sim_time, HZ times a second (default "
-                   f"{DEFAULT_CLOCK_RATE:g}) and with every message")
+                   help="publish /clock for use_sim_time from a steady timer, HZ times a "
+                   f"second of wall time (default {DEFAULT_CLOCK_RATE:g}), best effort as "
+                   "ros2 bag play")
+    p.add_argument("--clock-topics", nargs="+", default=(), metavar="TOPIC",
+                   help="also publish /clock with the recorded time of each message of these "
+                   "(recorded) topics, just before it")
+    p.add_argument("--clock-topics-all", action="store_true",
+                   help="also publish /clock with the recorded time of every message")
     p.add_argument("--topics", nargs="+", help="only these topics")
     p.add_argument("--remap", action="append", metavar="OLD:=NEW")
     p.set_defaults(func=cmd_play)
