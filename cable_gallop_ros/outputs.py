@@ -8,8 +8,9 @@ message's :class:`recording.FleetMessages`):
 - per stay, under ``<stay>/``: :data:`OUTPUT_TOPICS` (std_msgs/Float64, the values of
   :func:`published_values`) and, for a stay with an accelerometer,
   :data:`HEALTH_TOPICS` (plus ``<sensor>/`` :data:`AMPLITUDE` with several);
-- the fleet message :data:`FLEET_TOPIC` (std_msgs/Float64MultiArray): every stay's
-  :data:`FLEET_FIELDS` in :func:`fleet_layout`, the data of :func:`fleet_values`;
+- the fleet message :data:`FLEET_TOPIC` (std_msgs/Float64MultiArray): the sample time
+  (:data:`FLEET_TIME`, at the layout's data_offset) and every stay's :data:`FLEET_FIELDS`
+  in :func:`fleet_layout`, the data of :func:`fleet_values`;
 - the alerts :data:`ALERTS_TOPIC` (std_msgs/String, JSON) and :data:`DIAGNOSTICS_TOPIC`;
 - the replay's CSV: :data:`CSV_COLUMNS` (headers :data:`CSV_FIELDS`).
 
@@ -34,6 +35,13 @@ OUTPUT_TOPICS = ("margin", "utilization", "critical_speed", "damping_ratio", "le
 #: the per-stay topics' values (nan where a topic is not published) and the level code.
 FLEET_TOPIC = "fleet"
 FLEET_FIELDS = (*OUTPUT_TOPICS, "level")
+#: The fleet message's data starts with the update's sample time, [seconds, nanoseconds]
+#: (both whole numbers, exact in float64), and MultiArrayLayout.data_offset says so: the
+#: stays' table starts at data[FLEET_DATA_OFFSET]. A Float64MultiArray has no header; the
+#: layout's own padding convention keeps the time with the values without a column
+#: repeated on every stay's row (see doc/outputs.md).
+FLEET_TIME = ("time_sec", "time_nanosec")
+FLEET_DATA_OFFSET = len(FLEET_TIME)
 #: The alerts (level changes and the current levels, JSON; reliable, transient local).
 ALERTS_TOPIC = "alerts"
 #: The diagnostic arrays (absolute, as ROS tools expect them).
@@ -82,9 +90,19 @@ def fleet_layout(names: tuple[str, ...]) -> tuple[tuple[str, int, int], ...]:
 
 
 def fleet_values(update: Update) -> np.ndarray:
-    """The fleet message's data for ``update``: row-major, one row per stay, the columns
-    of :data:`FLEET_FIELDS` (level as its code, :class:`monitor.Level`)."""
-    return update.stays.columns(FLEET_FIELDS).ravel()
+    """The fleet message's data for ``update``: its sample time (:data:`FLEET_TIME`), then
+    row-major one row per stay, the columns of :data:`FLEET_FIELDS` (level as its code,
+    :class:`monitor.Level`)."""
+    import numpy as np
+
+    sec, nanosec = divmod(update.wind.time_ns, 1_000_000_000)
+    return np.concatenate(([float(sec), float(nanosec)],
+                           update.stays.columns(FLEET_FIELDS).ravel()))
+
+
+def fleet_time_ns(data) -> int:
+    """The sample time [ns] a fleet message's data (with its :data:`FLEET_TIME` first) holds."""
+    return int(data[0]) * 1_000_000_000 + int(data[1])
 
 
 class CsvColumn(NamedTuple):

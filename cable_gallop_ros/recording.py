@@ -25,6 +25,7 @@ from .monitor import StaySpec, Update
 from .outputs import (
     ALERTS_TOPIC,
     DIAGNOSTICS_TOPIC,
+    FLEET_DATA_OFFSET,
     FLEET_FIELDS,
     FLEET_TOPIC,
     fleet_layout,
@@ -44,8 +45,9 @@ class FleetMessages:
     which names every stay, is encoded once for all messages."""
 
     def __init__(self, names: tuple[str, ...]) -> None:
-        self._encoder = Float64MultiArrayEncoder(fleet_layout(names),
-                                                 len(names) * len(FLEET_FIELDS))
+        self._encoder = Float64MultiArrayEncoder(
+            fleet_layout(names), FLEET_DATA_OFFSET + len(names) * len(FLEET_FIELDS),
+            FLEET_DATA_OFFSET)
 
     def encode(self, update: Update) -> bytes:
         """The fleet message of ``update`` (whose stays are the ``names`` given)."""

@@ -31,8 +31,8 @@ from cable_gallop_ros.dashboard.cdr import (
     decode_diagnostics,
     decode_fleet,
 )
-from cable_gallop_ros.dashboard.state import DashboardState, History, Limits
-from cable_gallop_ros.outputs import FLEET_FIELDS, fleet_layout
+from cable_gallop_ros.dashboard.state import DashboardState, History, Limits, fleet_time
+from cable_gallop_ros.outputs import FLEET_DATA_OFFSET, FLEET_FIELDS, fleet_layout
 
 REPO = Path(__file__).resolve().parents[1]
 STORM = REPO / "bags" / "storm.mcap"
@@ -153,6 +153,32 @@ def test_state_memory_is_bounded_whatever_arrives():
     # Only the newest point of each stay again (it may still be merged into).
     assert all(len(h["t"]) == 1 for h in again["history"].values())
     json.dumps(message, allow_nan=False)  # nan went out as null
+
+
+def test_a_fleet_message_with_its_sample_time_is_plotted_at_that_time():
+    """The node's fleet message carries its sample time ahead of the table (data_offset):
+    the live feed plots it at that time, not at the time it was received."""
+    state = DashboardState("/bridge", Limits())
+    sample_ns = 1_767_225_600_250_000_000
+    sec, nanosec = divmod(sample_ns, 10**9)
+    payload = encode_float64_multi_array(
+        fleet_layout(("a",)), [sec, nanosec, *rows_of(1, 3.0, 0).ravel()],
+        data_offset=FLEET_DATA_OFFSET)
+    decoded = decode_fleet(payload)
+    assert decoded.leading.tolist() == [sec, nanosec] and decoded.data.size == WIDTH
+    state.on_fleet(fleet_time(decoded, 10**18), decoded)  # received much later
+    assert fleet_time(fleet(("a",), rows_of(1, 3.0, 0)), 7) == 7  # no time in it
+    message, _ = state.message()
+    assert message["history"]["a"]["t"] == [round(sample_ns / 1e9, 3)]
+    assert message["stays"][0]["margin"] == 3.0
+    pytest.importorskip("rclpy")
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    hostile = Float64MultiArray()
+    hostile.layout.data_offset, hostile.data = 5, [1.0]  # an offset past the data
+    with pytest.raises(CdrError, match="data_offset"):
+        decode_fleet(serialize_message(hostile))
 
 
 def test_levels_come_from_fleet_alerts_and_diagnostics_and_stale_from_silence():

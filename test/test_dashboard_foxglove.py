@@ -21,7 +21,7 @@ from cable_gallop_ros.dashboard import topics as names  # noqa: E402
 from cable_gallop_ros.dashboard.bag_feed import BagFeed  # noqa: E402
 from cable_gallop_ros.dashboard.foxglove_live import FoxgloveLive  # noqa: E402
 from cable_gallop_ros.dashboard.state import DashboardState  # noqa: E402
-from cable_gallop_ros.outputs import FLEET_FIELDS  # noqa: E402
+from cable_gallop_ros.outputs import FLEET_DATA_OFFSET, FLEET_FIELDS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 STORM = REPO / "bags" / "storm.mcap"
@@ -90,6 +90,6 @@ def test_a_foxglove_client_subscribes_and_decodes_the_fleet_message():
     message = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(payload, names.FLEET_TYPE)
     stays, fields = names.parse_fleet_labels([d.label for d in message.layout.dim])
     assert stays == ("seed_2c",) and fields == FLEET_FIELDS
-    level = message.data[fields.index("level")]
+    level = message.data[FLEET_DATA_OFFSET + fields.index("level")]
     assert names.level_word(level) in names.LEVEL_WORDS.values()
-    assert len(message.data) == len(fields)
+    assert len(message.data) == FLEET_DATA_OFFSET + len(fields)

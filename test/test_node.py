@@ -20,7 +20,7 @@ import ros_helpers as rh
 from cable_gallop_ros import model_file
 from cable_gallop_ros.margin import MarginEvaluator
 from cable_gallop_ros.monitor import Level
-from cable_gallop_ros.outputs import FLEET_TOPIC
+from cable_gallop_ros.outputs import FLEET_DATA_OFFSET, FLEET_TOPIC
 from cable_gallop_ros.pairing import REJECT_REASONS
 
 pytest.importorskip("rclpy")
@@ -193,7 +193,9 @@ def test_margin_topics_equal_cli_margin_for_constant_wind(shared, probe, cli_mar
     assert probe.spin_until(lambda: len(fleet) >= 3, 5.0)
     dims = fleet[-1].layout.dim
     assert (dims[0].label, dims[0].size) == (f"stay: {STAY}", 1)
-    row = dict(zip(dims[1].label.removeprefix("field: ").split(","), fleet[-1].data))
+    assert fleet[-1].layout.data_offset == FLEET_DATA_OFFSET  # the sample time first
+    row = dict(zip(dims[1].label.removeprefix("field: ").split(","),
+                   fleet[-1].data[FLEET_DATA_OFFSET:]))
     for topic, value in expected.items():
         assert row[topic] == pytest.approx(value, abs=TOL, rel=0.0), topic
     assert probe.spin_until(lambda: bool(alerts), 5.0)
@@ -726,7 +728,8 @@ def test_a_fleet_gets_every_stays_topics_after_start_and_one_fleet_message(
     dims = fleet[-1].layout.dim
     assert dims[0].label == "stay: " + ",".join(bearings)
     fields = dims[1].label.removeprefix("field: ").split(",")
-    rows = [fleet[-1].data[k * len(fields):(k + 1) * len(fields)] for k in range(count)]
+    table = fleet[-1].data[FLEET_DATA_OFFSET:]
+    rows = [table[k * len(fields):(k + 1) * len(fields)] for k in range(count)]
     for name, row in zip(bearings, rows):
         beta = row[fields.index("beta")]
         assert beta == pytest.approx(expected[name].beta, abs=TOL, rel=0.0), name

@@ -40,7 +40,14 @@ from cable_gallop_ros.bag.reading import ReadReport, read_bag
 from cable_gallop_ros.bag.writing import BagWriter
 from cable_gallop_ros.margin import MarginEvaluator
 from cable_gallop_ros.monitor import NS_PER_S, Level, MonitorSettings, StaySpec, next_level
-from cable_gallop_ros.outputs import CSV_FIELDS, FLEET_FIELDS, FLEET_TOPIC, OUTPUT_TOPICS
+from cable_gallop_ros.outputs import (
+    CSV_FIELDS,
+    FLEET_DATA_OFFSET,
+    FLEET_FIELDS,
+    FLEET_TOPIC,
+    OUTPUT_TOPICS,
+    fleet_time_ns,
+)
 from cable_gallop_ros.parameters import BY_NAME, load_parameters_file
 from cable_gallop_ros.replay.engines import replay_bag
 from cable_gallop_ros.replay.setup import ReplayOptions, ReplaySetup, replay_setup
@@ -577,8 +584,13 @@ def test_node_recording_replays_to_identical_outputs_and_changes(ros_env, model_
         published = {m.log_time: decode_scalar(m.data, m.type_name)
                      for m in by_topic[f"{ns}/{STAY}/{topic}"]}
         in_fleet = [published.get(t, math.nan) for t in fleet_times]
-        assert bits(in_fleet) == bits(msg.data[column] for msg in fleet), topic
-    levels = [Level(int(msg.data[FLEET_FIELDS.index("level")])).name for msg in fleet]
+        assert bits(in_fleet) == bits(msg.data[FLEET_DATA_OFFSET + column]
+                                      for msg in fleet), topic
+    levels = [Level(int(msg.data[FLEET_DATA_OFFSET + FLEET_FIELDS.index("level")])).name
+              for msg in fleet]
+    # each message carries its sample time, which is the time it was recorded at
+    assert [fleet_time_ns(msg.data) for msg in fleet] == fleet_times
+    assert {msg.layout.data_offset for msg in fleet} == {FLEET_DATA_OFFSET}
     assert "ERROR" in levels and set(levels) <= {"OK", "WARN", "ERROR"}
 
     # Level changes: the recorded alerts (the timer's STALE included) equal the replay's,

@@ -13,9 +13,11 @@ import pytest
 from cable_gallop_ros.margin import MarginEvaluator
 from cable_gallop_ros.monitor import NS_PER_S, MonitorSettings, StaySpec, WindMonitor
 from cable_gallop_ros.outputs import (
+    FLEET_DATA_OFFSET,
     FLEET_FIELDS,
     OUTPUT_TOPICS,
     fleet_layout,
+    fleet_time_ns,
     fleet_values,
     published_values,
 )
@@ -112,9 +114,12 @@ def test_fleet_values_are_the_per_stay_topics_and_the_level(seed_only_model):
     stays = [StaySpec(f"s{k}", evaluator.oriented(math.radians(30.0 * k))) for k in range(24)]
     for batch_min in (1, 100):  # arrays and one by one
         monitor = WindMonitor(stays, MonitorSettings(window=0.0), batch_min=batch_min)
-        monitor.on_direction(0, 45.0)
-        (update,) = monitor.on_speed(0, 14.0)
-        rows = fleet_values(update).reshape(len(stays), len(FLEET_FIELDS))
+        t_ns = 1_767_225_600_123_456_789  # its sample time leads the data, exactly
+        monitor.on_direction(t_ns, 45.0)
+        (update,) = monitor.on_speed(t_ns, 14.0)
+        values = fleet_values(update)
+        assert fleet_time_ns(values) == t_ns and FLEET_DATA_OFFSET == 2
+        rows = values[FLEET_DATA_OFFSET:].reshape(len(stays), len(FLEET_FIELDS))
         assessed = 0
         for row, result in zip(rows, update.stays, strict=True):
             shown = dict(published_values(result))

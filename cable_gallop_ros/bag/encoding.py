@@ -157,22 +157,27 @@ class _CdrWriter:
 
 class Float64MultiArrayEncoder:
     """CDR (little endian) of std_msgs/msg/Float64MultiArray messages of one layout
-    (data_offset 0, ``length`` values): the layout is encoded once, so that each message
-    costs one copy of its data (the fleet message of a thousand stays has a 9 KB label).
+    (``length`` values, the first ``data_offset`` of them before the array the dimensions
+    describe): the layout is encoded once, so that each message costs one copy of its data
+    (the fleet message of a thousand stays has a 9 KB label).
 
     Args:
         dimensions: (label, size, stride) of each MultiArrayDimension.
         length: the number of values of every message.
+        data_offset: MultiArrayLayout.data_offset, values ahead of the array.
     """
 
-    def __init__(self, dimensions: Sequence[tuple[str, int, int]], length: int) -> None:
+    def __init__(self, dimensions: Sequence[tuple[str, int, int]], length: int,
+                 data_offset: int = 0) -> None:
+        if not 0 <= data_offset <= length:
+            raise ValueError(f"data_offset {data_offset} outside 0..{length}")
         out = _CdrWriter()
         out.uint32(len(dimensions))
         for label, size, stride in dimensions:
             out.string(label)
             out.uint32(size)
             out.uint32(stride)
-        out.uint32(0)
+        out.uint32(data_offset)
         out.uint32(length)
         out._align(8)
         self._head = out.data()
@@ -187,15 +192,18 @@ class Float64MultiArrayEncoder:
 
 
 def encode_float64_multi_array(dimensions: Sequence[tuple[str, int, int]],
-                               values: Sequence[float] | np.ndarray) -> bytes:
-    """CDR (little endian) of one std_msgs/msg/Float64MultiArray (data_offset 0).
+                               values: Sequence[float] | np.ndarray,
+                               data_offset: int = 0) -> bytes:
+    """CDR (little endian) of one std_msgs/msg/Float64MultiArray.
 
     Args:
         dimensions: (label, size, stride) of each MultiArrayDimension.
-        values: the data, any sequence of floats.
+        values: the data, any sequence of floats (the first ``data_offset`` ahead of the
+            array).
+        data_offset: MultiArrayLayout.data_offset.
     """
     values = np.ascontiguousarray(values, dtype="<f8").ravel()
-    return Float64MultiArrayEncoder(dimensions, values.size).encode(values)
+    return Float64MultiArrayEncoder(dimensions, values.size, data_offset).encode(values)
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses) -> bytes:

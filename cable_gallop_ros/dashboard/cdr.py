@@ -24,11 +24,13 @@ class CdrError(BagError):
 
 
 class FleetMessage(NamedTuple):
-    """A decoded Float64MultiArray: dimension labels, sizes, and the data."""
+    """A decoded Float64MultiArray: dimension labels, sizes, the array's data (after the
+    layout's data_offset) and the values ahead of it (the fleet message's sample time)."""
 
     labels: tuple[str, ...]
     sizes: tuple[int, ...]
     data: np.ndarray  # float64
+    leading: np.ndarray = np.empty(0)  # float64, the data_offset values
 
 
 class StatusMessage(NamedTuple):
@@ -114,8 +116,12 @@ def decode_fleet(data: bytes) -> FleetMessage:
         labels.append(r.string())
         sizes.append(r.uint32())
         r.uint32()  # stride
-    r.uint32()  # data_offset
-    return FleetMessage(tuple(labels), tuple(sizes), r.float64s())
+    offset = r.uint32()
+    values = r.float64s()
+    if offset > values.size:
+        raise CdrError(f"Float64MultiArray: data_offset {offset} beyond its "
+                       f"{values.size} values")
+    return FleetMessage(tuple(labels), tuple(sizes), values[offset:], values[:offset])
 
 
 def decode_diagnostics(data: bytes) -> tuple[int, list[StatusMessage]]:

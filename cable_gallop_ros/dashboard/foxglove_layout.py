@@ -68,10 +68,11 @@ def bridge_layout(namespace: str, stays: tuple[str, ...], modes: tuple[str, ...]
                                                color=LEVEL_COLOURS[word])
         for code, word in names.LEVEL_WORDS.items()])
     fleet = topic(outputs.FLEET_TOPIC)
+    first = outputs.FLEET_DATA_OFFSET + level_column  # the table starts after the time
     levels = fl.StateTransitionsPanel(title="level of each stay (fleet message)",
                                       config=fl.StateTransitionsConfig(
         paths=[fl.StateTransitionsSeries(
-            value=f"{fleet}.data[{k * width + level_column}]", label=stay,
+            value=f"{fleet}.data[{first + k * width}]", label=stay,
             timestamp_method="receiveTime", custom_states=states)
             for k, stay in enumerate(stays)], show_legend=True))
     overview = split(

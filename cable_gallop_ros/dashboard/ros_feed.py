@@ -19,7 +19,7 @@ from ..bag import BagError
 from ..bag.encoding import decode_scalar, decode_string
 from . import topics as names
 from .cdr import decode_diagnostics, decode_fleet
-from .state import DashboardState
+from .state import DashboardState, fleet_time
 
 RawSink = Callable[[str, str, int, bytes], None]
 #: How often the graph is searched for new health topics [s].
@@ -81,7 +81,8 @@ class RosFeed:
     def _on_fleet(self, data: bytes) -> None:
         t = self._now()
         try:
-            self.state.on_fleet(t, decode_fleet(data))
+            message = decode_fleet(data)
+            self.state.on_fleet(fleet_time(message, t), message)
         except BagError:
             self.undecodable += 1
             return

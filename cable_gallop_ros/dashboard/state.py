@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..outputs import FLEET_FIELDS
+from ..outputs import FLEET_FIELDS, FLEET_TIME, fleet_time_ns
 from ..vibration.fleet import VIBRATION
 from .cdr import FleetMessage, StatusMessage
 from .topics import LEVEL_WORDS, level_word, parse_fleet_labels
@@ -28,6 +28,14 @@ NS_PER_S = 1_000_000_000
 #: The fleet's value columns the page shows (FLEET_FIELDS without the level).
 VALUE_FIELDS = tuple(f for f in FLEET_FIELDS if f != "level")
 ANEMOMETER = "anemometer"
+
+
+def fleet_time(message: FleetMessage, received_ns: int) -> int:
+    """The sample time [ns] of a fleet message: the one it carries ahead of its table
+    (:data:`outputs.FLEET_TIME`, the node's messages), else ``received_ns``."""
+    if message.leading.size == len(FLEET_TIME):
+        return fleet_time_ns(message.leading)
+    return received_ns
 
 
 @dataclass(frozen=True)
@@ -183,8 +191,8 @@ class DashboardState:
         return row
 
     def on_fleet(self, t_ns: int, message: FleetMessage) -> None:
-        """A fleet message received at sample time ``t_ns`` (0 or less: no valid time
-        yet, e.g. a sim clock before its first /clock: no history point)."""
+        """A fleet message of sample time ``t_ns`` (0 or less: no valid time yet, e.g. a
+        sim clock before its first /clock: no history point; see :func:`fleet_time`)."""
         try:
             stays, fields = parse_fleet_labels(list(message.labels))
         except ValueError:
