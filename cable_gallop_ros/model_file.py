@@ -30,7 +30,8 @@ from .files import MAX_MODEL_BYTES, FileInputError, OutputFile, load_json, read_
 from .mechanics.aero import AeroCoefficients
 from .mechanics.direction_table import ASSESSED, OUTSIDE_AERO_DATA, STABLE_TO_LIMIT, DirectionTable
 from .mechanics.galerkin import FAMILY_INDEX, GalerkinModel, parse_mode_labels
-from .mechanics.postcritical import HOPF_TYPES, AmplitudeTable
+from .mechanics.hopf import HOPF_TYPES
+from .mechanics.postcritical import AmplitudeTable
 from .mechanics.span_wind import WindModel
 from .mechanics.wind_profile import WindProfile
 

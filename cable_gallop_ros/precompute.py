@@ -409,8 +409,9 @@ def with_amplitude_table(model: PrecomputedModel, thetas_deg: np.ndarray, speeds
         InputError: the model's wind changes along the span (:func:`require_uniform_wind`).
     """
     require_uniform_wind(model.wind_model, "the postcritical amplitude table")
+    from .mechanics.harmonic_balance import BranchSettings
     from .mechanics.nonlinear import build_nonlinear_model  # on use: scipy
-    from .mechanics.postcritical import BranchSettings, build_amplitude_table
+    from .mechanics.postcritical import build_amplitude_table
 
     thetas = np.radians(np.asarray(thetas_deg, dtype=float))
     speeds = np.asarray(speeds, dtype=float)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
+from cable_gallop_ros.mechanics.harmonic_balance import wind_setup
 from cable_gallop_ros.mechanics.nonlinear import build_nonlinear_model
-from cable_gallop_ros.mechanics.postcritical import wind_setup
 from cable_gallop_ros.precompute import config_from_model, solve_cable, stability_at
 
 

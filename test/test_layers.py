@@ -4,6 +4,7 @@ Every module of the package is listed in LAYER_GROUPS, lowest first; a module ma
 only modules listed before it (function-level imports count too). A new module must
 be placed here, which is where its place in the architecture is decided, and on
 doc/architecture.md, which lists the same layers and says what each module owns.
+One room, one trade: no module is longer than MAX_MODULE_LINES.
 """
 
 import ast
@@ -29,7 +30,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
         "mechanics.aero", "mechanics.stability", "mechanics.span_wind", "mechanics.directions",
         "mechanics.direction_table", "mechanics.calibration",
         # after the onset: the nonlinear reduced model (eq. 10) and its limit-cycle branches
-        "mechanics.nonlinear", "mechanics.postcritical", "wind_source"]),
+        "mechanics.nonlinear", "mechanics.harmonic_balance", "mechanics.hopf",
+        "mechanics.postcritical", "mechanics.time_checks", "wind_source"]),
     # files and the built model
     ("model", ["config", "model_file", "precompute", "damping_demand", "damper_design",
                "model_cache"]),
@@ -115,6 +117,16 @@ def all_modules() -> dict[str, Path]:
 def test_every_module_has_a_place_in_the_layers():
     assert sorted(set(all_modules()) - set(LAYERS)) == []
     assert sorted(set(LAYERS) - set(all_modules())) == []
+
+
+#: Longest module [lines]: past it a module holds more than one trade and is split.
+MAX_MODULE_LINES = 800
+
+
+def test_no_module_is_longer_than_the_limit():
+    lengths = {name or PACKAGE: len(path.read_text(encoding="utf-8").splitlines())
+               for name, path in all_modules().items()}
+    assert {name: n for name, n in sorted(lengths.items()) if n > MAX_MODULE_LINES} == {}
 
 
 def test_imports_run_one_way():

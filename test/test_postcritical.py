@@ -13,17 +13,14 @@ import pytest
 
 from cable_gallop_ros.cli import main
 from cable_gallop_ros.errors import InputError
+from cable_gallop_ros.mechanics.harmonic_balance import BranchSettings
+from cable_gallop_ros.mechanics.hopf import SUBCRITICAL, SUPERCRITICAL, hopf_point, hopf_points
 from cable_gallop_ros.mechanics.postcritical import (
-    SUBCRITICAL,
-    SUPERCRITICAL,
-    BranchSettings,
     build_amplitude_table,
     continue_branch,
     direction_branches,
-    hopf_point,
-    hopf_points,
-    time_integration_checks,
 )
+from cable_gallop_ros.mechanics.time_checks import time_integration_checks
 from cable_gallop_ros.model_file import load_model
 
 

@@ -11,15 +11,10 @@ import numpy as np
 
 from ..mechanics.angles import direction_from_theta
 from ..mechanics.galerkin import parse_mode_labels
+from ..mechanics.harmonic_balance import BranchSettings, wind_setup
 from ..mechanics.nonlinear import AERO_FORMS, ELASTIC_FORMS, build_nonlinear_model
-from ..mechanics.postcritical import (
-    CHECK_FACTORS,
-    BranchSettings,
-    DirectionBranches,
-    direction_branches,
-    time_integration_checks,
-    wind_setup,
-)
+from ..mechanics.postcritical import DirectionBranches, direction_branches
+from ..mechanics.time_checks import CHECK_FACTORS, time_integration_checks
 from ..model_file import load_model
 from ..precompute import (
     config_from_model,
