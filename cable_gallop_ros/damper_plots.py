@@ -23,8 +23,8 @@ from .damping_demand import DemandRose  # noqa: E402
 from .mechanics.angles import direction_from_theta  # noqa: E402
 from .mechanics.damper import universal_curve  # noqa: E402
 from .model_file import PrecomputedModel  # noqa: E402
+from .model_summary import symmetric_thetas  # noqa: E402
 from .plots import rose_curve  # noqa: E402
-from .precompute import symmetric_thetas  # noqa: E402
 
 MODE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 

@@ -46,7 +46,8 @@ from .mechanics.directions import DirectionProblem, stability_problem_at
 from .mechanics.galerkin import GalerkinModel
 from .mechanics.stability import LADDER_START, SPEED_LADDER_RATIO
 from .model_file import PrecomputedModel
-from .precompute import require_uniform_wind, symmetric_thetas
+from .model_summary import symmetric_thetas
+from .precompute import require_uniform_wind
 
 #: Minimum Scruton numbers m zeta / (rho D^2) of FHWA-HRT-05-083, chapter 4.
 MINIMUM_SCRUTON = {"regular": 10.0, "effective_surface_treatment": 5.0}

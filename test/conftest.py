@@ -96,8 +96,8 @@ def paper_aero(seed_config):
     (no Reynolds-number range) and over +/- 3 deg of yaw, the shipped set's earlier
     width. The shipped set is narrower (doc/aerodynamics.md); the tests of the search
     algorithms use this one for its steep cliff of V_cr near theta = 44.96 deg."""
+    from cable_gallop_ros.aero_calibration import slopes_per_radian
     from cable_gallop_ros.mechanics.calibration import linear_coefficient_table
-    from cable_gallop_ros.precompute import slopes_per_radian
 
     prov = seed_config.aero.provenance
     values = slopes_per_radian(prov["fixed"] | prov["solved"])

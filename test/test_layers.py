@@ -33,7 +33,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
         "mechanics.nonlinear", "mechanics.harmonic_balance", "mechanics.hopf",
         "mechanics.postcritical", "mechanics.time_checks", "wind_source"]),
     # files and the built model
-    ("model", ["config", "model_file", "precompute", "damping_demand", "damper_design",
+    ("model", ["config", "model_file", "report_json", "precompute", "model_summary",
+               "aero_calibration", "onset_comparisons", "damping_demand", "damper_design",
                "model_cache"]),
     # one margin arithmetic: its lookup tables, then the lookups
     ("margin", ["margin_tables", "margin"]),

@@ -23,8 +23,8 @@ from cable_gallop_ros import cli
 from cable_gallop_ros.bag.encoding import encode_float64
 from cable_gallop_ros.bag.writing import BagWriter
 from cable_gallop_ros.margin import MarginEvaluator
+from cable_gallop_ros.model_summary import precompute_summary
 from cable_gallop_ros.monitor import NS_PER_S, Level, MonitorSettings, StaySpec, WindMonitor
-from cable_gallop_ros.precompute import precompute_summary
 from cable_gallop_ros.replay.engines import replay_bag
 from cable_gallop_ros.replay.setup import ReplayOptions, ReplaySetup
 from cable_gallop_ros.status import StatusArray

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from cable_gallop_ros import config as config_module
-from cable_gallop_ros import model_file, precompute
+from cable_gallop_ros import model_file, model_summary, precompute
 from cable_gallop_ros.config import ConfigError
 from cable_gallop_ros.mechanics import aero
 from cable_gallop_ros.mechanics.directions import stability_problem_at
@@ -302,7 +302,7 @@ def test_the_model_file_records_the_wind_model(small_profile_model, tmp_path):
 
 
 def test_precompute_json_reports_the_wind_model(small_profile_model):
-    summary = precompute.wind_model_summary(small_profile_model)
+    summary = model_summary.wind_model_summary(small_profile_model)
     assert summary["kind"] == "profile" and summary["local_inclination"] is True
     assert 1.2 < summary["k_v_min"] < summary["k_v_mid"] < summary["k_v_max"] < 1.9
     low, high = summary["beta_range_deg"]

@@ -10,7 +10,7 @@ import time
 
 from ..errors import UserError
 from ..mechanics.angles import angle_from_degrees, theta_from_direction
-from ..precompute import json_ready
+from ..report_json import json_ready
 
 
 class CommandLineError(UserError):

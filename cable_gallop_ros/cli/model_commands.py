@@ -10,6 +10,7 @@ import time
 import numpy as np
 import yaml
 
+from ..aero_calibration import DEFAULT_REYNOLDS_SPREAD, ROOT_CHOICES, calibrate_set
 from ..config import aero_to_yaml_dict, load_cable
 from ..errors import InputError
 from ..files import check_output_files, check_outputs, write_text_file
@@ -18,28 +19,21 @@ from ..mechanics.angles import direction_from_theta
 from ..mechanics.calibration import COEFFICIENT_NAMES, OnsetTarget
 from ..mechanics.galerkin import parse_mode_labels
 from ..model_file import load_model, save_model
+from ..model_summary import along_span_ranges, critical_mode_summary, precompute_summary
 from ..monitor import NS_PER_S, MonitorSettings, StaySpec, WindMonitor
+from ..onset_comparisons import compare_coefficient_sets, compare_wind_models
 from ..precompute import (
-    DEFAULT_REYNOLDS_SPREAD,
     POSTCRITICAL_SPEEDS,
     POSTCRITICAL_THETAS_DEG,
-    ROOT_CHOICES,
-    along_span_ranges,
     build_model,
-    calibrate_set,
-    compare_coefficient_sets,
-    compare_wind_models,
-    critical_mode_summary,
-    precompute_summary,
     require,
     require_uniform_wind,
-    segments_json,
     stability_at,
-    windows_json,
     with_aero_sets,
     with_amplitude_table,
     with_wind_model,
 )
+from ..report_json import segments_json, windows_json
 from .common import (
     CommandLineError,
     add_direction_options,
