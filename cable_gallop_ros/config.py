@@ -1,8 +1,10 @@
-"""Cable and aerodynamic-data YAML files: schema, validation, loading.
+"""Cable-description YAML files (schema ``cable_gallop_ros/cable/1``): validation, loading.
 
-Every number is SI unless its key ends in ``_deg`` (degrees). Errors raise
-:class:`ConfigError` with the file, the dotted field name and what was expected.
-The schemas are documented in ``config/README.md``.
+The stay's geometry, material and air, its wind along the span, its coefficient sets (read
+by :mod:`aero_file`), its dampers and the model-building settings. Every number is SI
+unless its key ends in ``_deg`` (degrees). Errors raise :class:`~.yaml_fields.ConfigError`
+with the file, the dotted field name and what was expected. The schemas are documented
+in ``config/README.md``.
 """
 
 from __future__ import annotations
@@ -14,16 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
-from .files import FileInputError, load_yaml, read_text, shown
-from .mechanics.aero import AeroCoefficients, AeroDataError
+from .aero_file import KINEMATIC_VISCOSITY_RANGE, load_aero
+from .files import shown
+from .mechanics.aero import AeroCoefficients
 from .mechanics.catenary import (
     STANDARD_GRAVITY,
     CableGeometryError,
     CableProperties,
     solve_static,
 )
-from .mechanics.coefficients import BASES
 from .mechanics.damper import PLANES, Damper
 from .mechanics.galerkin import parse_mode_labels
 from .mechanics.span_wind import REFERENCE_POINT, WindModel
@@ -33,371 +34,9 @@ from .mechanics.wind_profile import (
     PROFILE_CODES,
     WindProfile,
 )
+from .yaml_fields import ConfigError, Fields, check_schema, read_yaml_mapping
 
 CABLE_SCHEMA = "cable_gallop_ros/cable/1"
-AERO_SCHEMA = "cable_gallop_ros/aero/2"
-AERO_SCHEMA_V1 = "cable_gallop_ros/aero/1"  # signed beta, no Re axis: still read
-KINEMATIC_VISCOSITY_RANGE = (1e-6, 1e-4)  # m^2/s: air between about -50 and +300 deg C
-# |cd|, |cl| of a cylinder are of order 1; far above this the interpolants' slopes overflow.
-COEFFICIENT_LIMIT = 100.0
-
-
-class ConfigError(UserError, ValueError):
-    """A configuration file is missing, unreadable or violates its schema."""
-
-
-def read_yaml_mapping(path: Path, what: str) -> dict:
-    """Read a YAML file that must hold a mapping (bounded safe loader, regular files only).
-
-    Raises:
-        ConfigError: missing, unreadable, too large, not YAML, or not a mapping.
-    """
-    try:
-        data = load_yaml(read_text(path, what), path)
-    except FileInputError as exc:
-        raise ConfigError(str(exc)) from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of fields at the top level")
-    return data
-
-
-class _Fields:
-    """Typed access to a nested mapping that names the failing field in errors."""
-
-    def __init__(self, data: dict, path: Path | str, prefix: str = "") -> None:
-        self.data = data
-        self.path = path
-        self.prefix = prefix
-
-    def _name(self, key: str) -> str:
-        name = f"{self.prefix}{key}"
-        return name if len(name) <= 80 else f"{name[:60]}... ({len(name)} characters)"
-
-    def fail(self, key: str, message: str) -> ConfigError:
-        return ConfigError(f"{self.path}: field '{self._name(key)}' {message}")
-
-    def section(self, key: str) -> _Fields:
-        value = self.data.get(key)
-        if not isinstance(value, dict):
-            raise self.fail(key, "is missing or not a mapping")
-        return _Fields(value, self.path, f"{self._name(key)}.")
-
-    def allow_only(self, *keys: str) -> None:
-        """Reject unknown keys, so a misspelt optional field is not silently ignored."""
-        unknown = sorted(set(self.data) - set(keys), key=str)  # keys may be numbers too
-        if unknown:
-            raise self.fail(unknown[0], f"is not a known field (known: {', '.join(keys)})")
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def number(
-        self,
-        key: str,
-        *,
-        default: float | None = None,
-        low: float | None = None,
-        high: float | None = None,
-        low_open: bool = False,
-        unit: str = "",
-    ) -> float:
-        if key not in self.data:
-            if default is None:
-                raise self.fail(key, f"is required ({_range_text(low, high, low_open, unit)})")
-            return float(default)
-        value = _as_number(self.data[key])
-        if value is None:
-            raise self.fail(key, f"must be a number, got {shown(self.data[key])}")
-        if not math.isfinite(value):
-            raise self.fail(key, f"must be finite, got {shown(self.data[key])}")
-        too_low = low is not None and (value <= low if low_open else value < low)
-        too_high = high is not None and value > high
-        if too_low or too_high:
-            raise self.fail(
-                key, f"= {value:g} is out of range ({_range_text(low, high, low_open, unit)})"
-            )
-        return value
-
-    def integer(self, key: str, *, default: int, low: int, high: int) -> int:
-        value = self.data.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be a whole number, got {shown(value)}")
-        if not low <= value <= high:
-            raise self.fail(key, f"= {value} is out of range ({low} to {high})")
-        return value
-
-    def text(self, key: str, *, default: str | None = None) -> str:
-        value = self.data.get(key, default)
-        if not isinstance(value, str) or not value:
-            raise self.fail(key, "must be a non-empty string")
-        return value
-
-    def number_list(self, key: str, *, min_length: int = 1) -> np.ndarray:
-        value = self.data.get(key)
-        if not isinstance(value, list) or len(value) < min_length:
-            raise self.fail(key, f"must be a list of at least {min_length} numbers")
-        numbers = [_as_number(item) for item in value]
-        for item, number in zip(value, numbers):
-            if number is None:
-                raise self.fail(key, f"must hold numbers only, got {shown(item)}")
-            if not math.isfinite(number):
-                raise self.fail(key, f"must hold finite numbers only, got {shown(item)}")
-        return np.array(numbers, dtype=float)
-
-    def number_table(self, key: str, rows: int, columns: int | None) -> np.ndarray:
-        """A list of ``rows`` numbers (``columns`` None) or of ``rows`` lists of
-        ``columns`` numbers each."""
-        if columns is None:
-            values = self.number_list(key, min_length=1)
-            if len(values) != rows:
-                raise self.fail(key, f"must hold {rows} numbers (one per table point), "
-                                f"got {len(values)}")
-            return values
-        raw = self.data.get(key)
-        if not isinstance(raw, list) or len(raw) != rows:
-            raise self.fail(key, f"must be a list of {rows} rows (one per beta_deg value), "
-                            f"each a list of {columns} numbers (one per reynolds value)")
-        table = []
-        for k, row in enumerate(raw):
-            name = f"{key}[{k}]"
-            values = _Fields({name: row}, self.path, self.prefix).number_list(name)
-            if len(values) != columns:
-                raise self.fail(f"{key}[{k}]", f"must hold {columns} numbers (one per "
-                                f"reynolds value), got {len(values)}")
-            table.append(values)
-        return np.array(table)
-
-    def flag(self, key: str, *, default: bool) -> bool:
-        value = self.data.get(key, default)
-        if not isinstance(value, bool):
-            raise self.fail(key, f"must be true or false, got {shown(value)}")
-        return value
-
-    def pair(self, key: str, unit: str) -> tuple[float, float]:
-        """[low, high] with low < high."""
-        values = self.number_list(key, min_length=2)
-        if len(values) != 2 or not values[0] < values[1]:
-            raise self.fail(key, f"must be [min, max] with min < max ({unit})")
-        return float(values[0]), float(values[1])
-
-
-def _as_number(value) -> float | None:
-    """A YAML number as float, or None. Accepts exponent strings such as "2.1e11",
-    which YAML 1.1 (PyYAML) reads as text unless written "2.1e+11"."""
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, (int, float)):
-        try:
-            return float(value)
-        except OverflowError:  # an integer beyond float range: "must be finite"
-            return math.inf if value > 0 else -math.inf
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return None
-    return None
-
-
-def _range_text(low, high, low_open, unit) -> str:
-    unit = f" {unit}" if unit else ""
-    if low is not None and high is not None:
-        return f"expected {low:g}{unit} {'<' if low_open else '<='} value <= {high:g}{unit}"
-    if low is not None:
-        return f"expected value {'>' if low_open else '>='} {low:g}{unit}"
-    if high is not None:
-        return f"expected value <= {high:g}{unit}"
-    return "expected a number"
-
-
-def _check_schema(fields: _Fields, expected: str) -> None:
-    schema = fields.data.get("schema")
-    if schema != expected:
-        raise fields.fail("schema", f"must be {expected!r}, got {shown(schema)}")
-
-
-# ---------------------------------------------------------------------------
-# Aerodynamic data
-
-
-def load_aero(path: str | Path, *, check_drag: bool = True) -> AeroCoefficients:
-    """Load an aerodynamic coefficient set (schema ``cable_gallop_ros/aero/2``, or the
-    older ``cable_gallop_ros/aero/1`` when its yaw angles are >= 0).
-
-    Args:
-        path: the YAML file.
-        check_drag: check cd > 0 over the validity box now, which builds the
-            interpolants (scipy); False leaves it to the first evaluation (a file a cached
-            model was built from passed it then).
-    """
-    path = Path(path)
-    coefficients = aero_from_dict(read_yaml_mapping(path, "aerodynamic data"), str(path))
-    if check_drag:
-        try:
-            coefficients.check()
-        except AeroDataError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
-    return coefficients
-
-
-def aero_from_dict(data: dict, source: str) -> AeroCoefficients:
-    """Validate an aerodynamic-data mapping; ``source`` names it in error messages."""
-    fields = _Fields(data, source)
-    schema = fields.data.get("schema")
-    if schema == AERO_SCHEMA_V1:
-        return _aero_v1(fields)
-    if schema != AERO_SCHEMA:
-        raise fields.fail("schema", f"must be {AERO_SCHEMA!r} (or the older "
-                          f"{AERO_SCHEMA_V1!r}), got {shown(schema)}")
-    fields.allow_only(
-        "schema", "name", "basis", "independence_principle", "beta_deg", "reynolds", "cd",
-        "cl", "valid_beta_deg", "valid_reynolds", "hold_below_reynolds", "kinematic_viscosity",
-        "provenance",
-    )
-    name = fields.text("name")
-    basis = fields.text("basis")
-    if basis not in BASES:
-        raise fields.fail("basis", f"must be one of {', '.join(BASES)}, got {shown(basis)}")
-    independence = fields.flag("independence_principle", default=False)
-    if independence and basis != "normal":
-        raise fields.fail("independence_principle",
-                          "needs basis: normal (the curve is cd_N over Re_N)")
-    reynolds = fields.number_list("reynolds", min_length=2) if fields.has("reynolds") else None
-    if independence:
-        if fields.has("beta_deg"):
-            raise fields.fail("beta_deg", "must be absent with the independence principle "
-                              "(the set is one curve cd_N over Re_N)")
-        if reynolds is None:
-            raise fields.fail("reynolds", "is required with the independence principle")
-        beta = None
-        drag = fields.number_table("cd", len(reynolds), None)
-        lift = np.zeros_like(drag)
-        if fields.has("cl"):
-            raise fields.fail("cl", "must be absent with the independence principle (cl = 0)")
-    else:
-        beta_deg = _yaw_angles(fields, "beta_deg", fields.number_list("beta_deg", min_length=2))
-        beta = np.radians(beta_deg)
-        columns = None if reynolds is None else len(reynolds)
-        drag = fields.number_table("cd", len(beta), columns)
-        lift = fields.number_table("cl", len(beta), columns)
-    _check_coefficients(fields, drag=drag, lift=lift)
-    valid_beta = _yaw_angles(fields, "valid_beta_deg",
-                             np.array(fields.pair("valid_beta_deg", "deg")))
-    if np.any(valid_beta > 90.0):
-        raise fields.fail("valid_beta_deg", "must lie within [0, 90] deg")
-    valid_reynolds = None
-    if fields.has("valid_reynolds"):
-        # Also without a reynolds axis: Re-independent data valid only near the Reynolds
-        # numbers they were obtained at (a calibrated set).
-        valid_reynolds = fields.pair("valid_reynolds", "Reynolds number")
-        if not 0.0 < valid_reynolds[0] < valid_reynolds[1] < math.inf:
-            raise fields.fail("valid_reynolds", "must be [Re_min, Re_max] with "
-                              "0 < Re_min < Re_max, finite")
-    elif reynolds is not None:
-        raise fields.fail("valid_reynolds", "is required with a reynolds axis: "
-                          "[Re_min, Re_max] where the data may be used")
-    hold = fields.flag("hold_below_reynolds", default=False)
-    if hold and valid_reynolds is None:
-        raise fields.fail("hold_below_reynolds", "needs valid_reynolds (the Reynolds number "
-                          "below which the coefficients are held)")
-    viscosity = None
-    if fields.has("kinematic_viscosity"):
-        low, high = KINEMATIC_VISCOSITY_RANGE
-        viscosity = fields.number("kinematic_viscosity", low=low, high=high, unit="m^2/s")
-    return _make_aero(
-        fields, name=name, beta=beta, drag=drag, lift=lift,
-        valid_beta=tuple(np.radians(valid_beta)), provenance=_provenance(fields),
-        reynolds=reynolds, valid_reynolds=valid_reynolds, basis=basis,
-        independence_principle=independence, kinematic_viscosity=viscosity,
-        hold_below_reynolds=hold,
-    )
-
-
-def _aero_v1(fields: _Fields) -> AeroCoefficients:
-    """The older schema: beta over signed yaw, no Reynolds number, total basis."""
-    fields.allow_only("schema", "name", "beta_deg", "cd", "cl", "valid_beta_deg", "provenance")
-    name = fields.text("name")
-    beta_deg = _yaw_angles(fields, "beta_deg", fields.number_list("beta_deg", min_length=2))
-    drag = fields.number_list("cd", min_length=2)
-    lift = fields.number_list("cl", min_length=2)
-    _check_coefficients(fields, drag=drag, lift=lift)
-    valid = fields.number_list("valid_beta_deg", min_length=2)
-    if len(valid) != 2:
-        raise fields.fail("valid_beta_deg", "must be [beta_min, beta_max] in degrees")
-    valid = _yaw_angles(fields, "valid_beta_deg", valid)
-    return _make_aero(
-        fields, name=name, beta=np.radians(beta_deg), drag=drag, lift=lift,
-        valid_beta=(math.radians(valid[0]), math.radians(valid[1])),
-        provenance=_provenance(fields),
-    )
-
-
-def _check_coefficients(fields: _Fields, **tables: np.ndarray) -> None:
-    """Refuse aerodynamic coefficients beyond +/- COEFFICIENT_LIMIT (a typo, not data)."""
-    for label, key in (("drag", "cd"), ("lift", "cl")):
-        values = tables[label]
-        if np.any(np.abs(values) > COEFFICIENT_LIMIT):
-            worst = float(values.flat[np.argmax(np.abs(values))])
-            raise fields.fail(key, f"holds {worst:g}; coefficients lie within "
-                              f"+/- {COEFFICIENT_LIMIT:g}")
-
-
-def _yaw_angles(fields: _Fields, key: str, values: np.ndarray) -> np.ndarray:
-    """Yaw angles [deg] of a coefficient table: 0 <= beta < 90 (validity up to 90)."""
-    if np.any(values < 0.0):
-        raise fields.fail(
-            key, "holds negative yaw angles: cd and cl are even in beta (the section's "
-            "reflection through its normal plane leaves them unchanged), so a set gives "
-            "beta >= 0 only and the other sign follows; drop the negative half (it must "
-            "mirror the positive one)")
-    if key == "beta_deg" and np.any(values >= 90.0):
-        raise fields.fail(key, "values must lie in [0, 90) deg")
-    return values
-
-
-def _provenance(fields: _Fields) -> dict:
-    provenance = fields.data.get("provenance", {})
-    if not isinstance(provenance, dict):
-        raise fields.fail("provenance", "must be a mapping")
-    return provenance
-
-
-def _make_aero(fields: _Fields, **values) -> AeroCoefficients:
-    try:
-        return AeroCoefficients(**values)
-    except AeroDataError as exc:
-        raise ConfigError(f"{fields.path}: {exc}") from None
-
-
-def aero_to_yaml_dict(coefficients: AeroCoefficients) -> dict:
-    """The YAML mapping (schema ``cable_gallop_ros/aero/2``) that :func:`load_aero`
-    reads back into ``coefficients``."""
-
-    def numbers(values: np.ndarray) -> list:
-        return np.asarray(values, dtype=float).tolist()
-
-    document = {"schema": AERO_SCHEMA, "name": coefficients.name, "basis": coefficients.basis,
-                "independence_principle": bool(coefficients.independence_principle)}
-    if coefficients.beta is not None:
-        document["beta_deg"] = numbers(np.degrees(coefficients.beta))
-    if coefficients.has_reynolds:
-        document["reynolds"] = numbers(coefficients.reynolds)
-    document["cd"] = numbers(coefficients.drag)
-    if not coefficients.independence_principle:
-        document["cl"] = numbers(coefficients.lift)
-    document["valid_beta_deg"] = [float(math.degrees(x)) for x in coefficients.valid_beta]
-    if coefficients.has_reynolds_box:
-        document["valid_reynolds"] = [float(x) for x in coefficients.valid_reynolds]
-    if coefficients.hold_below_reynolds:
-        document["hold_below_reynolds"] = True
-    if coefficients.kinematic_viscosity is not None:
-        document["kinematic_viscosity"] = float(coefficients.kinematic_viscosity)
-    document["provenance"] = coefficients.provenance
-    return document
-
-
-# ---------------------------------------------------------------------------
-# Cable description
 
 
 @dataclass(frozen=True)
@@ -514,8 +153,8 @@ def cable_from_mapping(data: dict, path: Path | str, *, with_aero: bool = True,
         ConfigError: the mapping violates the schema (names the field).
     """
     path = Path(path)
-    fields = _Fields(data, path)
-    _check_schema(fields, CABLE_SCHEMA)
+    fields = Fields(data, path)
+    check_schema(fields, CABLE_SCHEMA)
     fields.allow_only(
         "schema", "name", "description", "geometry", "material", "air", "wind", "aero", "model",
         "dampers",
@@ -605,7 +244,7 @@ def cable_from_mapping(data: dict, path: Path | str, *, with_aero: bool = True,
 DAMPER_LIMIT = 1e12
 
 
-def _dampers(fields: _Fields, cable_length: float) -> tuple[Damper, ...]:
+def _dampers(fields: Fields, cable_length: float) -> tuple[Damper, ...]:
     """The ``dampers`` list: each {position [m from the lower anchorage], coefficient
     [N s/m], plane, optional stiffness [N/m] and support_stiffness [N/m]}."""
     raw = fields.data["dampers"]
@@ -617,7 +256,7 @@ def _dampers(fields: _Fields, cable_length: float) -> tuple[Damper, ...]:
         name = f"dampers[{k}]"
         if not isinstance(entry, dict):
             raise fields.fail(name, "must be a mapping with position, coefficient and plane")
-        item = _Fields(entry, fields.path, f"{name}.")
+        item = Fields(entry, fields.path, f"{name}.")
         item.allow_only("position", "coefficient", "plane", "stiffness", "support_stiffness")
         position = item.number("position", low=0.0, low_open=True, high=cable_length, unit="m")
         if position >= cable_length:
@@ -661,7 +300,7 @@ def with_dampers(config: CableConfig, dampers: tuple[Damper, ...]) -> CableConfi
 SPEED_FACTOR_RANGE = (0.1, 5.0)  # k_v, open below
 
 
-def _wind_model(wind: _Fields, cable: CableProperties) -> tuple[WindModel, float]:
+def _wind_model(wind: Fields, cable: CableProperties) -> tuple[WindModel, float]:
     """The ``wind`` section: (the wind model, k_v at mid-span).
 
     ``speed_factor`` (a uniform wind, the paper's) or ``profile`` (the height profile of a
@@ -717,7 +356,7 @@ def _wind_model(wind: _Fields, cable: CableProperties) -> tuple[WindModel, float
     return WindModel(profile=profile, local_inclination=local), middle
 
 
-def _aero_references(fields: _Fields, path: Path, check_drag: bool
+def _aero_references(fields: Fields, path: Path, check_drag: bool
                      ) -> tuple[tuple[AeroCoefficients, ...], tuple[str, ...]]:
     """The coefficient sets named by ``aero``: one path or a list in priority order."""
     raw = fields.data["aero"]
@@ -741,7 +380,7 @@ def _aero_references(fields: _Fields, path: Path, check_drag: bool
     return tuple(sets), tuple(paths)
 
 
-def _model_settings(fields: _Fields) -> ModelSettings:
+def _model_settings(fields: Fields) -> ModelSettings:
     if not fields.has("model"):
         return ModelSettings()
     model = fields.section("model")
@@ -808,7 +447,7 @@ TABLE_BUDGET_BYTES = 256 * 1024 * 1024
 MAX_DAMPING_SPEEDS = 20_001
 
 
-def _check_table_budget(model: _Fields, settings: ModelSettings) -> None:
+def _check_table_budget(model: Fields, settings: ModelSettings) -> None:
     """Refuse table settings whose smallest table already exceeds the memory budget
     (each setting may be in range while their product is not)."""
     speeds = int(settings.damping_max_speed / settings.damping_speed_step) + 1

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
-from .config import ConfigError, load_cable
+from .config import load_cable
 from .files import safe_file_stem
 from .model_file import ModelFileError, PrecomputedModel, load_model, save_model
 from .precompute import build_model
+from .yaml_fields import ConfigError
 
 CACHE_SUBFOLDER = Path("cable_gallop_ros") / "models"
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, aero_from_dict, aero_to_yaml_dict
+from .aero_file import aero_from_dict, aero_to_yaml_dict
 from .errors import UserError
 from .files import MAX_MODEL_BYTES, FileInputError, OutputFile, load_json, read_text, shown
 from .mechanics.aero import AeroCoefficients
@@ -34,6 +34,7 @@ from .mechanics.hopf import HOPF_TYPES
 from .mechanics.postcritical import AmplitudeTable
 from .mechanics.span_wind import WindModel
 from .mechanics.wind_profile import WindProfile
+from .yaml_fields import ConfigError
 
 MODEL_FORMAT = "cable_gallop_ros.model"
 # 2: several coefficient sets, adaptive direction table; 3: coefficient sets valid over a

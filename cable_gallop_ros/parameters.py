@@ -21,9 +21,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import ConfigError, read_yaml_mapping
 from .errors import UserError
 from .files import FileInputError, load_yaml, shown
+from .yaml_fields import ConfigError, read_yaml_mapping
 
 NODE_NAME = "gallop_monitor"
 STAY_PREFIX = "stays."

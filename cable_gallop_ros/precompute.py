@@ -18,13 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import (
-    CableConfig,
-    ConfigError,
-    aero_to_yaml_dict,
-    cable_from_mapping,
-    load_aero,
-)
+from .aero_file import aero_to_yaml_dict, load_aero
+from .config import CableConfig, cable_from_mapping
 from .errors import InputError, UserError
 from .mechanics.catenary import StaticConfiguration, solve_static
 from .mechanics.damper import damped_modes, equivalent_model
@@ -35,6 +30,7 @@ from .mechanics.modes import ChebyshevGrid, LinearModes, solve_modes
 from .mechanics.span_wind import SpanWind, WindModel
 from .model_file import ModelFileError, PrecomputedModel, canonical_json
 from .report_json import onset_set_name, segments_json, windows_json
+from .yaml_fields import ConfigError
 
 
 def static_summary(static: StaticConfiguration) -> dict:

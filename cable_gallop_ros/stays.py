@@ -13,7 +13,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from .config import ConfigError
 from .errors import UserError
 from .margin import MarginEvaluator
 from .mechanics.angles import stay_bearing
@@ -21,6 +20,7 @@ from .model_file import ModelFileError, load_model
 from .monitor import StaySpec
 from .package_data import PackageFileError, resolve_path
 from .parameters import NodeParameters
+from .yaml_fields import ConfigError
 
 # A ROS 2 topic name token: starts with a letter or underscore, then letters, digits,
 # underscores (a stay's name becomes the first token of its output topics).

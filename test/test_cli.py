@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from cable_gallop_ros import cli, config, model_file
+from cable_gallop_ros import aero_file, cli, config, model_file
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEED_CABLE = REPO_ROOT / "config" / "cables" / "seed_2c.yaml"
@@ -324,7 +324,7 @@ def test_calibrate_provenance_command_reproduces_shipped_coefficients(tmp_path):
                                    err_msg=key)
     assert written["name"] == shipped["name"]
     # The written file is a valid coefficient set.
-    aero = config.load_aero(output)
+    aero = aero_file.load_aero(output)
     np.testing.assert_allclose(aero.drag, shipped["cd"], rtol=0.0, atol=1e-9)
     np.testing.assert_allclose(aero.lift, shipped["cl"], rtol=0.0, atol=1e-9)
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import yaml
 
-from cable_gallop_ros import config
-from cable_gallop_ros.config import ConfigError
+from cable_gallop_ros import aero_file, config
 from cable_gallop_ros.mechanics.aero import AeroCoefficients
+from cable_gallop_ros.yaml_fields import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEED_CABLE = REPO_ROOT / "config" / "cables" / "seed_2c.yaml"
@@ -365,7 +365,7 @@ def test_bad_aero_file_is_rejected_with_reason(tmp_path, mutate, expected):
     mutate(data)
     aero_path = _write(tmp_path, yaml.safe_dump(data, sort_keys=False), "aero.yaml")
     # Directly and through the cable file that refers to it.
-    direct = _load_error(aero_path, config.load_aero)
+    direct = _load_error(aero_path, aero_file.load_aero)
     via_cable = _load_error(_write(tmp_path, _cable_text(aero=aero_path)))
     for message in (direct, via_cable):
         assert str(aero_path) in message
@@ -377,7 +377,7 @@ def test_unmodified_aero_data_round_trip_through_yaml_loads(tmp_path):
     """Guards the mutation tests above: the unmutated dump is valid."""
     data = _seed_aero_data()
     aero_path = _write(tmp_path, yaml.safe_dump(data, sort_keys=False), "aero.yaml")
-    aero = config.load_aero(aero_path)
+    aero = aero_file.load_aero(aero_path)
     assert aero.drag.tolist() == data["cd"]
     assert aero.lift.tolist() == data["cl"]
 
@@ -395,7 +395,7 @@ def test_seed_coefficient_file_records_its_basis():
     data = _seed_aero_data()
     assert data["schema"] == "cable_gallop_ros/aero/2"
     assert data["basis"] == "total" and data["independence_principle"] is False
-    aero = config.load_aero(SEED_AERO)
+    aero = aero_file.load_aero(SEED_AERO)
     assert aero.basis == "total" and not aero.independence_principle
     assert not aero.has_reynolds and aero.has_reynolds_box
     assert aero.beta[0] == pytest.approx(math.radians(29.0))
@@ -411,9 +411,9 @@ def test_a_set_of_the_older_schema_still_loads_as_before(tmp_path):
     data = _seed_aero_data()
     data["schema"] = "cable_gallop_ros/aero/1"
     del data["basis"], data["independence_principle"], data["valid_reynolds"]
-    older = config.load_aero(_write(tmp_path, yaml.safe_dump(data, sort_keys=False),
+    older = aero_file.load_aero(_write(tmp_path, yaml.safe_dump(data, sort_keys=False),
                                     "aero.yaml"))
-    current = config.load_aero(SEED_AERO)
+    current = aero_file.load_aero(SEED_AERO)
     assert older.basis == "total" and not older.independence_principle
     for name in ("beta", "drag", "lift", "valid_beta"):
         np.testing.assert_array_equal(getattr(older, name), getattr(current, name))
@@ -469,11 +469,11 @@ def _reynolds_table() -> dict:
 
 
 def _load_aero_dict(tmp_path, data) -> str | AeroCoefficients:
-    return config.load_aero(_write(tmp_path, yaml.safe_dump(data, sort_keys=False), "a.yaml"))
+    return aero_file.load_aero(_write(tmp_path, yaml.safe_dump(data, sort_keys=False), "a.yaml"))
 
 
 def test_shipped_smooth_cylinder_set_loads_with_its_sources():
-    aero = config.load_aero(SEED_AERO.parent / "smooth_cylinder.yaml")
+    aero = aero_file.load_aero(SEED_AERO.parent / "smooth_cylinder.yaml")
     assert aero.basis == "normal" and aero.independence_principle
     assert aero.valid_reynolds == (1e4, 1e7)
     assert aero.valid_beta == pytest.approx((0.0, math.pi / 2))
@@ -492,11 +492,11 @@ def test_two_dimensional_table_loads(tmp_path):
 @pytest.mark.parametrize("source", ["seed", "table", "smooth"])
 def test_coefficient_sets_round_trip_through_yaml(tmp_path, source):
     original = {
-        "seed": lambda: config.load_aero(SEED_AERO),
+        "seed": lambda: aero_file.load_aero(SEED_AERO),
         "table": lambda: _load_aero_dict(tmp_path, _reynolds_table()),
-        "smooth": lambda: config.load_aero(SEED_AERO.parent / "smooth_cylinder.yaml"),
+        "smooth": lambda: aero_file.load_aero(SEED_AERO.parent / "smooth_cylinder.yaml"),
     }[source]()
-    document = config.aero_to_yaml_dict(original)
+    document = aero_file.aero_to_yaml_dict(original)
     assert document["schema"] == "cable_gallop_ros/aero/2"
     again = _load_aero_dict(tmp_path, document)
     for name in ("drag", "lift", "reynolds", "valid_reynolds", "basis",
@@ -551,7 +551,7 @@ def test_bad_second_schema_set_names_file_and_field(tmp_path, mutate, field, rea
     data = _reynolds_table()
     mutate(data)
     path = _write(tmp_path, yaml.safe_dump(data, sort_keys=False), "aero.yaml")
-    message = _load_error(path, config.load_aero)
+    message = _load_error(path, aero_file.load_aero)
     assert str(path) in message and reason in message
     if field is not None:
         assert f"field '{field}'" in message
@@ -567,4 +567,4 @@ def test_independence_principle_set_gives_a_normal_curve_only(tmp_path):
     for extra, field in (({"cl": [0.0, 0.0, 0.0]}, "cl"), ({"beta_deg": [0.0, 10.0]},
                                                           "beta_deg")):
         path = _write(tmp_path, yaml.safe_dump(data | extra), "bad.yaml")
-        assert f"field '{field}'" in _load_error(path, config.load_aero)
+        assert f"field '{field}'" in _load_error(path, aero_file.load_aero)

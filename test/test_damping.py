@@ -24,7 +24,7 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 from cable_gallop_ros import cli
-from cable_gallop_ros.config import ConfigError, cable_from_mapping
+from cable_gallop_ros.config import cable_from_mapping
 from cable_gallop_ros.damping_demand import (
     damping_reserve,
     demand_at,
@@ -50,6 +50,7 @@ from cable_gallop_ros.mechanics.damper import (
 from cable_gallop_ros.mechanics.directions import stability_problem_at
 from cable_gallop_ros.mechanics.modes import solve_modes
 from cable_gallop_ros.precompute import config_from_model, galerkin_for, solve_cable
+from cable_gallop_ros.yaml_fields import ConfigError
 
 SEED_CABLE = Path(__file__).resolve().parents[1] / "config" / "cables" / "seed_2c.yaml"
 

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cable_gallop_ros import config
+from cable_gallop_ros import aero_file
 from cable_gallop_ros.mechanics.aero import AeroCoefficients
 from cable_gallop_ros.mechanics.direction_table import (
     ASSESSED,
@@ -21,7 +21,7 @@ from cable_gallop_ros.mechanics.direction_table import (
 from cable_gallop_ros.mechanics.directions import NO_SET, stability_problem_at
 
 PHI = math.radians(45.0)  # the seed stay's chord inclination (tables are read with it)
-SMOOTH_CYLINDER = config.load_aero(
+SMOOTH_CYLINDER = aero_file.load_aero(
     __import__("pathlib").Path(__file__).resolve().parent.parent
     / "config" / "aero" / "smooth_cylinder.yaml")
 

@@ -46,11 +46,12 @@ from cable_gallop_ros.bag.reading import (
     read_bag,
 )
 from cable_gallop_ros.bag.writing import BagWriter
-from cable_gallop_ros.config import ConfigError, load_cable
+from cable_gallop_ros.config import load_cable
 from cable_gallop_ros.files import FileInputError, OutputFile, check_outputs, safe_file_stem
 from cable_gallop_ros.package_data import PackageFileError, resolve_path
 from cable_gallop_ros.replay.engines import replay_bag
 from cable_gallop_ros.replay.setup import ReplayOptions, replay_setup
+from cable_gallop_ros.yaml_fields import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 STORM = REPO_ROOT / "bags" / "storm.mcap"
@@ -666,7 +667,7 @@ def test_duplicate_keys_in_params_and_aero_files_are_refused(tmp_path, kind, mod
         text = (REPO_ROOT / "config" / "aero" / "smooth_cylinder.yaml").read_text()
         aero.write_text(text + "name: again\n")
         with pytest.raises(ConfigError, match="duplicate key 'name'"):
-            from cable_gallop_ros.config import load_aero
+            from cable_gallop_ros.aero_file import load_aero
 
             load_aero(aero)
 

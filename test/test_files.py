@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from cable_gallop_ros import config, files, model_file, parameters
+from cable_gallop_ros import aero_file, config, files, model_file, parameters
 from cable_gallop_ros.errors import UserError
 
 LOADERS = {
     "cable": lambda p: config.load_cable(p),
-    "aero": lambda p: config.load_aero(p),
+    "aero": lambda p: aero_file.load_aero(p),
     "params": lambda p: parameters.load_parameters_file(p),
     "model": lambda p: model_file.load_model(p),
 }

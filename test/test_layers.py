@@ -32,10 +32,10 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
         # after the onset: the nonlinear reduced model (eq. 10) and its limit-cycle branches
         "mechanics.nonlinear", "mechanics.harmonic_balance", "mechanics.hopf",
         "mechanics.postcritical", "mechanics.time_checks", "wind_source"]),
-    # files and the built model
-    ("model", ["config", "model_file", "report_json", "precompute", "model_summary",
-               "aero_calibration", "onset_comparisons", "damping_demand", "damper_design",
-               "model_cache"]),
+    # files (their fields, the coefficient sets, the cable), the built model and its reports
+    ("model", ["yaml_fields", "aero_file", "config", "model_file", "report_json", "precompute",
+               "model_summary", "aero_calibration", "onset_comparisons", "damping_demand",
+               "damper_design", "model_cache"]),
     # one margin arithmetic: its lookup tables, then the lookups
     ("margin", ["margin_tables", "margin"]),
     # the one parameter schema, the one pairing rule, the monitor, the output vocabulary

@@ -35,7 +35,7 @@ from property_support import (
     unchanged,
 )
 
-from cable_gallop_ros import config, files
+from cable_gallop_ros import aero_file, config, files, yaml_fields
 
 pytestmark = NUMPY_WARNINGS_FAIL
 
@@ -77,7 +77,7 @@ def _load_copy(changed: str, text: str | bytes):
             result = outcome(lambda: config.load_cable(cable), SECONDS, f"load_cable {changed}")
         if changed != "cable" and result[0] == "ok":
             # A coefficient set that loads as part of the cable loads alone too.
-            alone = outcome(lambda: config.load_aero(target), SECONDS, "load_aero")
+            alone = outcome(lambda: aero_file.load_aero(target), SECONDS, "load_aero")
             assert alone[0] == "ok", alone[1]
         return result, cable, target
 
@@ -85,7 +85,7 @@ def _load_copy(changed: str, text: str | bytes):
 def _check(result, cable: Path, target: Path) -> None:
     kind, value = result
     if kind == "error":
-        assert isinstance(value, config.ConfigError), type(value)
+        assert isinstance(value, yaml_fields.ConfigError), type(value)
         assert_clear_error(value, cable, target)
         return
     # Accepted: every number the monitor and the model builder use is finite.
@@ -146,7 +146,7 @@ def test_any_yaml_file_as_a_cable_description_loads_or_is_refused(text):
         with unchanged(Path(folder)):
             kind, value = outcome(lambda: config.load_cable(path), SECONDS, "load_cable")
         assert kind == "error"  # no one-line document is a whole cable description
-        assert isinstance(value, config.ConfigError)
+        assert isinstance(value, yaml_fields.ConfigError)
         assert_clear_error(value, path)
 
 
@@ -169,14 +169,14 @@ def test_a_recursive_alias_is_refused_not_a_recursion_error(tmp_path):
     with pytest.raises(files.FileInputError, match="recursive alias"):
         files.load_yaml("&a [*a]", "probe.yaml")
     path = _cable_with(tmp_path, None, "description", "&r {k: *r}")
-    with pytest.raises(config.ConfigError, match="recursive alias") as info:
+    with pytest.raises(yaml_fields.ConfigError, match="recursive alias") as info:
         config.load_cable(path)
     assert str(path) in str(info.value)
 
 
 def test_an_integer_beyond_float_range_is_refused_naming_the_field(tmp_path):
     path = _cable_with(tmp_path, "air", "density", "1" + "0" * 400)
-    with pytest.raises(config.ConfigError, match=r"field 'air.density' must be finite, got "
+    with pytest.raises(yaml_fields.ConfigError, match=r"field 'air.density' must be finite, got "
                        "1000") as info:
         config.load_cable(path)
     assert len(str(info.value)) < 300
@@ -185,7 +185,7 @@ def test_an_integer_beyond_float_range_is_refused_naming_the_field(tmp_path):
 def test_an_alias_bomb_in_a_field_gives_a_short_message(tmp_path):
     path = _cable_with(tmp_path, None, "schema", "[&a [x, x, x, x, x, x, x, x, x], "
                        "&b [*a, *a, *a, *a, *a, *a, *a, *a, *a], [*b, *b, *b, *b, *b, *b]]")
-    with pytest.raises(config.ConfigError, match="field 'schema' must be") as info:
+    with pytest.raises(yaml_fields.ConfigError, match="field 'schema' must be") as info:
         config.load_cable(path)
     assert len(str(info.value)) < 300
 
@@ -193,7 +193,7 @@ def test_an_alias_bomb_in_a_field_gives_a_short_message(tmp_path):
 def test_unknown_keys_of_mixed_types_are_named_not_a_type_error(tmp_path):
     path = _cable_with(tmp_path, None, "unknown", "1")
     path.write_text(path.read_text(encoding="utf-8") + "1: 2\n", encoding="utf-8")
-    with pytest.raises(config.ConfigError, match="is not a known field"):
+    with pytest.raises(yaml_fields.ConfigError, match="is not a known field"):
         config.load_cable(path)
 
 
@@ -202,20 +202,20 @@ def test_a_huge_coefficient_is_refused_naming_the_field(tmp_path):
     aero["cd"][0] = 1e308
     path = tmp_path / "aero.yaml"
     path.write_text(yaml.safe_dump(aero), encoding="utf-8")
-    with pytest.raises(config.ConfigError, match=r"field 'cd' holds 1e\+308; coefficients "
+    with pytest.raises(yaml_fields.ConfigError, match=r"field 'cd' holds 1e\+308; coefficients "
                        r"lie within \+/- 100") as info:
-        config.load_aero(path)
+        aero_file.load_aero(path)
     assert str(path) in str(info.value)
 
 
 def test_an_aero_path_with_a_nul_character_is_refused(tmp_path):
     path = _cable_with(tmp_path, None, "aero", '"\\u0000"')
-    with pytest.raises(config.ConfigError, match="field 'aero' must be a path"):
+    with pytest.raises(yaml_fields.ConfigError, match="field 'aero' must be a path"):
         config.load_cable(path)
 
 
 def test_an_absurdly_long_aero_path_is_shortened_in_the_message(tmp_path):
     path = _cable_with(tmp_path, None, "aero", "'" + "x" * 2000 + "'")
-    with pytest.raises(config.ConfigError, match="cannot read aerodynamic data file") as info:
+    with pytest.raises(yaml_fields.ConfigError, match="cannot read aerodynamic data file") as info:
         config.load_cable(path)
     assert str(path) in str(info.value) and len(str(info.value)) < 600

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cable_gallop_ros import config
+from cable_gallop_ros import aero_file
 from cable_gallop_ros.mechanics import aero
 from cable_gallop_ros.mechanics.aero import AeroCoefficients
 from cable_gallop_ros.mechanics.direction_table import ASSESSED, build_direction_table
@@ -21,7 +21,7 @@ from cable_gallop_ros.mechanics.stability import (
     routh_hurwitz_unstable,
 )
 
-SMOOTH_CYLINDER = config.load_aero(
+SMOOTH_CYLINDER = aero_file.load_aero(
     Path(__file__).resolve().parent.parent / "config" / "aero" / "smooth_cylinder.yaml")
 NU = 1.5e-5
 

@@ -19,13 +19,13 @@ import math
 import numpy as np
 import pytest
 
+from cable_gallop_ros import aero_file, model_file, model_summary, precompute
 from cable_gallop_ros import config as config_module
-from cable_gallop_ros import model_file, model_summary, precompute
-from cable_gallop_ros.config import ConfigError
 from cable_gallop_ros.mechanics import aero
 from cable_gallop_ros.mechanics.directions import stability_problem_at
 from cable_gallop_ros.mechanics.span_wind import SpanWind, WindModel
 from cable_gallop_ros.mechanics.wind_profile import WindProfile
+from cable_gallop_ros.yaml_fields import ConfigError
 
 PROFILE_CABLE = "config/cables/seed_2c_profile.yaml"
 EN1991_II = WindProfile(code="EN1991", lower_anchorage_height=50.0, terrain_category="II")
@@ -335,7 +335,7 @@ def _tensor_set():
     rng = np.random.default_rng(7)
     cd = (1.0 + 0.2 * rng.random((5, 6))).round(3).tolist()
     cl = (0.1 * rng.standard_normal((5, 6))).round(3).tolist()
-    return config_module.aero_from_dict({
+    return aero_file.aero_from_dict({
         "schema": "cable_gallop_ros/aero/2", "name": "tensor", "basis": "total",
         "independence_principle": False, "beta_deg": beta_deg, "reynolds": reynolds,
         "cd": cd, "cl": cl, "valid_beta_deg": [20.0, 40.0], "valid_reynolds": [1.0e5, 1.0e6],

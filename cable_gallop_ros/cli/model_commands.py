@@ -11,7 +11,8 @@ import numpy as np
 import yaml
 
 from ..aero_calibration import DEFAULT_REYNOLDS_SPREAD, ROOT_CHOICES, calibrate_set
-from ..config import aero_to_yaml_dict, load_cable
+from ..aero_file import aero_to_yaml_dict
+from ..config import load_cable
 from ..errors import InputError
 from ..files import check_output_files, check_outputs, write_text_file
 from ..margin import MarginEvaluator
