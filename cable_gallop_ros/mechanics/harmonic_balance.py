@@ -39,7 +39,8 @@ from .nonlinear import NonlinearModel, ReducedSystem, WindState, cubic_expansion
 
 @dataclass(frozen=True)
 class BranchSettings:
-    """Numerical settings of the branches.
+    """Numerical settings of the branches: the harmonic balance, the Floquet multipliers and
+    the continuation (:mod:`postcritical`).
 
     Attributes:
         harmonics: H, harmonics of the balance (0..H).
