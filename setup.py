@@ -5,6 +5,7 @@ Works both with plain pip (``pip install -e '.[ros,test]'``) and with colcon
 """
 
 import os
+import sys
 from glob import glob
 from pathlib import Path
 
@@ -33,6 +34,12 @@ data_files = [
     (SHARE, ["package.xml"]),
     *tree("config"),
 ]
+# A wheel (pip install, also -e) puts the console scripts in bin/; `ros2 run` looks in
+# lib/<package>/: a small launcher goes there, so that ros2 run works once the
+# environment's prefix is on AMENT_PREFIX_PATH (doc/install.md). colcon runs
+# `setup.py develop` / `install` and writes the console scripts there itself (setup.cfg).
+if any(command in sys.argv for command in ("bdist_wheel", "editable_wheel")):
+    data_files.append((os.path.join("lib", PACKAGE_NAME), ["resource/lib/gallop_monitor"]))
 for target, pattern in (
     (os.path.join(SHARE, "launch"), os.path.join("launch", "*.launch.py")),
     (os.path.join(SHARE, "bags"), os.path.join("bags", "*.mcap")),

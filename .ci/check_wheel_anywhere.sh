@@ -65,6 +65,23 @@ timeout --preserve-status -s INT 15 "$bin/gallop_monitor" --ros-args \
 grep -q "monitoring 1 stay(s) (seed_2c)" node.log || { cat node.log; fail "node did not start"; }
 [ "$status" -eq 0 ] || { cat node.log; fail "node exited with status $status on SIGINT"; }
 
+# `ros2 run cable_gallop_ros gallop_monitor` from the wheel: ros2cli is not on the package
+# index, so resolve the executable the way its run verb does (ament_index_python's package
+# prefix on AMENT_PREFIX_PATH, then lib/<package>/<executable>, executable) and start it.
+# (With ros2cli's own ros2pkg and ros2run installed from their sources into such a venv,
+# `ros2 run` starts this same file: doc/install.md.)
+exe="$(AMENT_PREFIX_PATH="$tmp/venv" "$bin/python" -c 'import os, sys
+from ament_index_python.packages import get_package_prefix
+path = os.path.join(get_package_prefix("cable_gallop_ros"), "lib", "cable_gallop_ros",
+                    "gallop_monitor")
+sys.exit(0 if os.access(path, os.X_OK) and print(path) is None else 1)')" \
+    || fail "no gallop_monitor in the ament index prefix's lib/$pkg/"
+status=0
+(unset VIRTUAL_ENV; PATH=/usr/bin:/bin timeout --preserve-status -s INT 15 "$exe" --ros-args \
+    --params-file "$share/config/monitor.yaml") >ros2run.log 2>&1 || status=$?
+grep -q "monitoring 1 stay(s) (seed_2c)" ros2run.log || { cat ros2run.log; fail "lib/$pkg/gallop_monitor did not start"; }
+[ "$status" -eq 0 ] || { cat ros2run.log; fail "lib/$pkg/gallop_monitor exited with status $status"; }
+
 # The sdist holds the tests and they run from it.
 mkdir "$tmp/sdist"
 tar -xzf "$sdist" -C "$tmp/sdist"
@@ -76,4 +93,4 @@ done
     test/test_packaging.py test/test_dependencies.py) || fail "the sdist's tests"
 
 echo "wheel from anywhere OK: precompute, replay of every bundled bag, demo, node on the" \
-    "installed params file; sdist tests pass"
+    "installed params file, the ros2 run launcher in lib/$pkg/; sdist tests pass"
