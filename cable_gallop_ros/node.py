@@ -71,6 +71,7 @@ from .monitor import MonitorSettings, WindMonitor, stay_profiles
 from .node_publishing import NodeOutputs
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
 from .ros_process import ros_process
+from .sensors.kinds import kind_of_key
 from .session import MonitorSession
 from .status import (
     clock_status,
@@ -82,7 +83,6 @@ from .vibration.fleet import AnalysisWorker, FleetHealth, StayHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
-SENSOR_KEYS = "accelerometer"  # the stay parameters declared only when given
 # The input transport counters. Sequence gaps count every sample a publisher sent that
 # never reached the monitor (dropped on the way or by the input queue when full); the
 # middleware's own loss reports overlap them and are shown for diagnosis only.
@@ -154,7 +154,7 @@ class GallopMonitorNode(Node):
         with_sensors = self._stays_with_sensors()
         stays_values = {
             stay: {spec.name: self._declare(f"stays.{stay}.{spec.name}", spec)
-                   if stay in with_sensors or not spec.name.startswith(SENSOR_KEYS)
+                   if stay in with_sensors or kind_of_key(spec.name) is None
                    else spec.coerce(spec.default)
                    for spec in parameters.STAY_SCHEMA}
             for stay in check_stay_names(values["stay_names"])}
@@ -253,12 +253,14 @@ class GallopMonitorNode(Node):
                 raise ParameterError(f"unknown parameter {name}{hint}") from None
 
     def _stays_with_sensors(self) -> set[str]:
-        """Stays whose params give any ``stays.<stay>.accelerometer...`` key."""
+        """Stays whose params give any key of a sensor (``stays.<stay>.accelerometer...``,
+        any kind of :data:`sensors.kinds.KINDS`)."""
         found = set()
         for name in self._parameter_overrides:
-            parts = name.split(".")
-            if len(parts) > 3 and parts[0] == "stays" and parts[2].startswith(SENSOR_KEYS):
-                found.add(parts[1])
+            if name.startswith(parameters.STAY_PREFIX):
+                stay, key = parameters.split_stay_name(name)
+                if kind_of_key(key) is not None:
+                    found.add(stay)
         return found
 
     def _declare(self, name: str, spec: Parameter):

@@ -11,126 +11,26 @@ description, and whether it can change after start. From this schema
 
 Values are checked the same way everywhere by :func:`problems`: a real-valued
 parameter accepts a whole number (``window: 5`` is 5.0), never a bool or a string.
+The entries of a stay's sensors (``stays.<stay>.accelerometer.*``, ``load_cell.*`` ...) are
+their kinds' (:mod:`sensors`), gathered here after the stay's own.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from .config import ConfigError, read_yaml_mapping
-from .errors import UserError
 from .files import FileInputError, load_yaml, shown
+from .parameter_schema import Parameter, ParameterError
+from .parameter_schema import entry as _p
+from .sensors import SensorKind
+from .sensors.kinds import KINDS
 
 NODE_NAME = "gallop_monitor"
 STAY_PREFIX = "stays."
-#: The per-stay accelerometer parameters are ``stays.<stay>.accelerometer.<key>``.
-ACCELEROMETER = "accelerometer."
-#: Most accelerometers per stay: the first is ``accelerometer.*``, the further ones
-#: ``accelerometer_2.*`` ... ``accelerometer_<MAX_ACCELEROMETERS>.*`` (fixed names: the
-#: node declares its parameters once, at start).
-MAX_ACCELEROMETERS = 4
-#: The key prefix of each accelerometer of a stay, in order (the first is the one above).
-SENSOR_PREFIXES = (ACCELEROMETER,) + tuple(f"accelerometer_{k}."
-                                           for k in range(2, MAX_ACCELEROMETERS + 1))
-AXES = ("a1", "a2", "a3")
-
-
-class ParameterError(UserError, ValueError):
-    """A parameter value, a params file or a ``--set`` is invalid (message names it)."""
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One node parameter.
-
-    Attributes:
-        name: parameter name (for stay parameters the key under ``stays.<stay>.``).
-        kind: float, int, str, bool or list (a list of strings).
-        default: value when not given.
-        description: one line for descriptors and the parameter table (doc/node.md).
-        unit: unit of a number ("" when dimensionless or not a number).
-        low, high: inclusive range of a number (None: unbounded on that side).
-        choices: allowed strings (empty: any non-empty string).
-        read_only: fixed after start.
-        section: "monitor" (a monitor setting), "conversion" (the speed conversion),
-            "node" (topics, recording, diagnostics) or "stay" (per stay).
-    """
-
-    name: str
-    kind: type
-    default: object
-    description: str
-    unit: str = ""
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-    read_only: bool = False
-    section: str = "monitor"
-
-    def problem(self, value, label: str | None = None) -> str | None:
-        """Why ``value`` is not a valid value of this parameter, or None if it is."""
-        label = label or self.name
-        if self.kind is float:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                return f"{label} must be a number, got {shown(value)}"
-            try:
-                number = float(value)
-            except OverflowError:
-                return f"{label} = {shown(value)} is too large"
-            if not math.isfinite(number):
-                return f"{label} must be a finite number, got {shown(value)}"
-            return self._range_problem(number, label)
-        if self.kind is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                return f"{label} must be a whole number, got {shown(value)}"
-            return self._range_problem(value, label)
-        if self.kind is bool:
-            return None if isinstance(value, bool) else f"{label} must be true or false"
-        if self.kind is list:
-            if value is None:  # rcl reads an empty list `[]` as "not set"
-                return f"{label} is empty or not set: give a list of strings"
-            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-                return f"{label} must be a list of strings, got {shown(value)}"
-            if any("\x00" in v for v in value):
-                return f"{label} holds a NUL character, got {shown(value)}"
-            return None
-        if not isinstance(value, str):
-            return f"{label} must be a string, got {shown(value)}"
-        if "\x00" in value:  # no ROS string, file name or topic holds one
-            return f"{label} holds a NUL character, got {shown(value)}"
-        if self.choices and value not in self.choices:
-            return f"{label} = {shown(value)} is not one of {', '.join(self.choices)}"
-        return None
-
-    def _range_problem(self, number: float, label: str) -> str | None:
-        if (self.low is not None and number < self.low) or (
-                self.high is not None and number > self.high):
-            return f"{label} = {shown(number)} is out of range ({self.range_text()})"
-        return None
-
-    def range_text(self) -> str:
-        """The allowed values as text, e.g. "0.01 to 0.99" or "deg / rad"."""
-        if self.choices:
-            return " / ".join(self.choices)
-        if self.low is None and self.high is None:
-            return ""
-        low = "" if self.low is None else f"{self.low:g}"
-        high = "" if self.high is None else f"{self.high:g}"
-        return f"{low} to {high}".strip()
-
-    def coerce(self, value):
-        """``value`` (valid) in the parameter's own type: whole numbers become floats."""
-        return float(value) if self.kind is float else value
-
-
-def _p(name, kind, default, description, unit="", low=None, high=None, choices=(),
-       read_only=False, section="monitor") -> Parameter:
-    return Parameter(name, kind, default, description, unit, low, high, tuple(choices),
-                     read_only, section)
 
 
 #: Parameters of the node in the parameter table's order. "monitor" ones are the fields of
@@ -210,64 +110,11 @@ STAY_SCHEMA: tuple[Parameter, ...] = (
        section="stay"),
     _p("lower_end", str, "first", "which end of that chord is the lower anchorage",
        choices=("first", "second"), read_only=True, section="stay"),
-    # The stay's accelerometer (cable health from vibration; doc/vibration.md "In the
-    # node"). The defaults are those of vibration.accumulator.AccumulatorSettings
-    # and vibration.response.AcceptanceLimits (test_packaging checks they agree).
-    _p(f"{ACCELEROMETER}topic", str, "", "sensor_msgs/msg/Imu topic of the stay's "
-       "accelerometer (header stamp = sample time); '' = no accelerometer",
-       read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}position", float, 0.2, "sensor abscissa s/l from the lower "
-       "anchorage", "", 0.001, 0.999, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}axis_map", str, "+a1,+a2,+a3", "the stay direction of the sensor's "
-       "x,y,z axes: a1 along the cable (upwards), a2 in plane, a3 out of plane, each signed "
-       "and used once", read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}rate", float, 100.0, "nominal sample rate", "Hz", 1.0, 10000.0,
-       read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}output_rate", float, 2.0, "rate of the analysed samples (boxcar "
-       "bins; at most rate)", "Hz", 0.01, 1000.0, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}window", float, 10800.0, "analysis window (3 h: see "
-       "doc/vibration.md on window lengths; at least 16 analysed samples)", "s", 8.0,
-       604800.0, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}step", float, 600.0, "time between analysis windows", "s", 1.0,
-       604800.0, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}max_abs", float, 50.0, "larger |acceleration| on an axis is "
-       "rejected (above_limit)", "m/s^2", 0.1, 1000.0, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}max_gap", float, 5.0, "a longer silence is a gap, skipped by the "
-       "analysis (over a tenth of the window it restarts the window)",
-       "s", 0.01, 3600.0, read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}max_missing", float, 0.01, "largest fraction of interpolated "
-       "(short-dropout) bins in a window (more: withheld)", "", 0.0, 0.5, read_only=True,
-       section="stay"),
-    _p(f"{ACCELEROMETER}rate_tolerance", float, 0.05, "largest relative deviation of the "
-       "measured rate from rate (more: window withheld)", "", 0.001, 0.5, read_only=True,
-       section="stay"),
-    _p(f"{ACCELEROMETER}amplitude_limit_ratio", float, 0.5, "ERROR at this zero-to-peak "
-       "modal amplitude / diameter b, WARN at 80 % of it (0.5 b: a serviceability default "
-       "usually attributed to PTI DC45.1 and FHWA-HRT-05-083; no such clause was found in "
-       "what could be read of either)", "", 0.01, 10.0,
-       read_only=True, section="stay"),
-    _p(f"{ACCELEROMETER}tension_tolerance", float, 0.05, "WARN when the measured tension "
-       "differs from the design by more than this fraction (beyond 2 sigma)", "", 0.001,
-       0.5, read_only=True, section="stay"),
 )
-#: The keys of one accelerometer (without its prefix), from the first one's entries.
-SENSOR_KEYS = tuple(p.name[len(ACCELEROMETER):] for p in STAY_SCHEMA
-                    if p.name.startswith(ACCELEROMETER))
-
-
-def _further_sensor(spec: Parameter, prefix: str) -> Parameter:
-    """The entry of a further accelerometer's key: the first one's, renamed."""
-    description = spec.description
-    if spec.name == f"{ACCELEROMETER}topic":
-        before = SENSOR_PREFIXES[SENSOR_PREFIXES.index(prefix) - 1]
-        description = (f"sensor_msgs/msg/Imu topic of a further accelerometer of the stay "
-                       f"('' = none; needs {before}topic)")
-    return dataclasses.replace(spec, name=prefix + spec.name[len(ACCELEROMETER):],
-                               description=description)
-
-
-STAY_SCHEMA += tuple(_further_sensor(p, prefix) for prefix in SENSOR_PREFIXES[1:]
-                     for p in STAY_SCHEMA if p.name.startswith(ACCELEROMETER))
+# Then each sensor kind's entries: the first sensor's, then the further ones (their keys and
+# defaults are the first one's).
+STAY_SCHEMA += tuple(spec for kind in KINDS for prefix in kind.prefixes
+                     for spec in kind.entries(prefix))
 
 BY_NAME: dict[str, Parameter] = {p.name: p for p in SCHEMA}
 STAY_BY_NAME: dict[str, Parameter] = {p.name: p for p in STAY_SCHEMA}
@@ -307,53 +154,34 @@ def split_stay_name(name: str) -> tuple[str, str]:
     return stay, key
 
 
-def axis_map_problem(text: str, label: str) -> str | None:
-    """Why ``text`` is not an axis map like "+a1,-a3,+a2", or None if it is."""
-    entries = [item.strip() for item in text.split(",")]
-    axes = [item.lstrip("+-") for item in entries]
-    if (len(entries) != 3 or sorted(axes) != list(AXES)
-            or any(len(item) - len(axis) > 1 for item, axis in zip(entries, axes))):
-        return (f"{label} = {shown(text)} must name the stay direction of the sensor's x, y "
-                "and z axes, each of a1, a2, a3 once with an optional sign, e.g. +a1,+a2,+a3")
-    return None
-
-
-def sensor_values(values: dict, prefix: str = ACCELEROMETER) -> dict:
-    """The parameters of one accelerometer of a stay (``prefix``: one of
-    :data:`SENSOR_PREFIXES`), keys without the prefix."""
-    return {key[len(prefix):]: value for key, value in values.items()
-            if key.startswith(prefix)}
-
-
 def stay_problems(stay: str, values: dict) -> list[str]:
     """The problems of one stay's parameters that tie values together (each value is
-    checked by its schema entry already): per accelerometer the axis map, its rates,
-    window and step; between them, a further accelerometer without the one before it and
-    two on the same topic. The node and the replay (its params file) both check here."""
+    checked by its schema entry already): per sensor its kind's checks
+    (:attr:`sensors.SensorKind.problems`); between them, a further sensor without the one
+    before it, a sensor whose kind needs another kind's that is not set, and two sensors
+    on the same topic. The node and the replay (its params file) both check here."""
     found = []
     topics: dict[str, str] = {}
-    for number, prefix in enumerate(SENSOR_PREFIXES):
-        a = sensor_values(values, prefix)
-        label = f"{STAY_PREFIX}{stay}.{prefix}"
-        if not a.get("topic"):
-            continue
-        if number and not values.get(f"{SENSOR_PREFIXES[number - 1]}topic"):
-            found.append(f"{label}topic is set but {STAY_PREFIX}{stay}."
-                         f"{SENSOR_PREFIXES[number - 1]}topic is not (number the "
-                         "accelerometers of a stay from the first, without gaps)")
-        if a["topic"] in topics:
-            found.append(f"{label}topic = {shown(a['topic'])} is also "
-                         f"{topics[a['topic']]}topic: each accelerometer needs its own topic")
-        topics.setdefault(a["topic"], label)
-        text = axis_map_problem(str(a.get("axis_map", "")), f"{label}axis_map")
-        if text:
-            found.append(text)
-        if a["output_rate"] > a["rate"]:
-            found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
-                         f"{label}rate = {a['rate']!r}")
-        if a["window"] * a["output_rate"] < 16:
-            found.append(f"{label}window = {a['window']!r} s holds fewer than 16 samples "
-                         f"at output_rate {a['output_rate']!r} Hz")
+    for kind in KINDS:
+        for number, prefix in enumerate(kind.prefixes):
+            a = kind.values(values, prefix)
+            label = f"{STAY_PREFIX}{stay}.{prefix}"
+            if not a.get("topic"):
+                continue
+            if number and not values.get(f"{kind.prefixes[number - 1]}topic"):
+                found.append(f"{label}topic is set but {STAY_PREFIX}{stay}."
+                             f"{kind.prefixes[number - 1]}topic is not (number the "
+                             f"{kind.title}s of a stay from the first, without gaps)")
+            if kind.needs and not values.get(f"{kind.needs}.topic"):
+                found.append(f"{label}topic is set but {STAY_PREFIX}{stay}.{kind.needs}."
+                             f"topic is not (a {kind.title} is read over the {kind.needs}'s "
+                             "windows)")
+            if a["topic"] in topics:
+                found.append(f"{label}topic = {shown(a['topic'])} is also "
+                             f"{topics[a['topic']]}topic: each {kind.title} needs its own "
+                             "topic")
+            topics.setdefault(a["topic"], label)
+            found += kind.problems(label, a)
     return found
 
 
@@ -531,10 +359,10 @@ def _cell(text: str) -> str:
 
 def readme_table() -> str:
     """The parameter table (Markdown) of doc/node.md, rendered from the schema when the
-    site is built. The further accelerometers (``accelerometer_2.*`` ...) have the first
+    site is built. The further sensors of a kind (``accelerometer_2.*`` ...) have the first
     one's keys and defaults: one row says so."""
     rows = ["| parameter | default | range | unit | meaning |", "|---|---|---|---|---|"]
-    further = tuple(SENSOR_PREFIXES[1:])
+    further = further_prefixes()
     for spec, name in [(p, p.name) for p in SCHEMA] + [
             (p, f"stays.<name>.{p.name}") for p in STAY_SCHEMA
             if not p.name.startswith(further)]:
@@ -542,8 +370,19 @@ def readme_table() -> str:
         rows.append(f"| `{name}`{start} | {_cell(_default_text(spec))} | "
                     f"{_cell(spec.range_text())} | {_cell(spec.unit)} | "
                     f"{_cell(spec.description)} |")
-    rows.append(f"| `stays.<name>.{further[0]}*` ... `{further[-1]}*` *start* | as "
-                f"`{ACCELEROMETER}*` |  |  | further accelerometers of the stay, each with "
-                f"every key of `{ACCELEROMETER}*` (topic '' = none); a further one needs "
-                "the one before it and its own topic |")
+    rows += [_further_row(kind) for kind in KINDS if kind.max_count > 1]
     return "\n".join(rows)
+
+
+def further_prefixes() -> tuple[str, ...]:
+    """The prefixes of every kind's further sensors (``accelerometer_2.`` ...)."""
+    return tuple(p for kind in KINDS for p in kind.prefixes[1:])
+
+
+def _further_row(kind: SensorKind) -> str:
+    """The table row of a kind's further sensors."""
+    further = kind.prefixes[1:]
+    return (f"| `stays.<name>.{further[0]}*` ... `{further[-1]}*` *start* | as "
+            f"`{kind.prefix}*` |  |  | further {kind.title}s of the stay, each with every key "
+            f"of `{kind.prefix}*` (topic '' = none); a further one needs the one before it "
+            "and its own topic |")

@@ -68,7 +68,7 @@ def test_the_parameter_table_is_rendered_from_the_schema(site):
     rows = re.findall(r"<tr[^>]*>(.*?)</tr>", table, flags=re.S)
     cells = [[html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
               for c in re.findall(r"<td[^>]*>(.*?)</td>", row, flags=re.S)] for row in rows]
-    further = parameters.SENSOR_PREFIXES[1:]
+    further = parameters.further_prefixes()
     specs = [(p, p.name) for p in parameters.SCHEMA] + [
         (p, f"stays.<name>.{p.name}") for p in parameters.STAY_SCHEMA
         if not p.name.startswith(further)]
@@ -79,6 +79,7 @@ def test_the_parameter_table_is_rendered_from_the_schema(site):
     assert [row[:5] for row in rendered[:len(expected)]] == expected
     (last,) = rendered[len(expected):]  # the further accelerometers, one row
     assert last[0] == f"stays.<name>.{further[0]}* ... {further[-1]}* start"
+    assert all(p.startswith("accelerometer_") for p in further)  # no other kind has more
 
 
 def _default_text(spec: parameters.Parameter) -> str:

@@ -20,8 +20,9 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: The layers, lowest first, each with its modules in import order. doc/architecture.md
 #: lists the same layers and modules (test_the_architecture_page_is_this_list).
 LAYER_GROUPS: list[tuple[str, list[str]]] = [
-    # the package itself (its __version__), the one base error, files, package data
-    ("base", ["", "errors", "files", "package_data"]),
+    # the package itself (its __version__), the one base error, files, package data, the
+    # bag errors and the CDR of the messages (no MCAP, no ROS: the sensor kinds decode with it)
+    ("base", ["", "errors", "files", "package_data", "bag", "bag.encoding"]),
     # pure numerics: the stay's mechanics and aerodynamics, the synthetic wind
     ("numerics", [
         "mechanics", "mechanics.angles", "mechanics.wind_profile", "mechanics.catenary",
@@ -35,8 +36,10 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
                "model_cache"]),
     # one margin arithmetic: its lookup tables, then the lookups
     ("margin", ["margin_tables", "margin"]),
-    # the one parameter schema, the one pairing rule, the monitor, the output vocabulary
-    ("monitor", ["parameters", "pairing", "monitor", "outputs"]),
+    # one parameter's entry, the sensor kinds (what each declares), the one parameter
+    # schema, the one pairing rule, the monitor, the output vocabulary
+    ("monitor", ["parameter_schema", "sensors", "sensors.accelerometer", "sensors.kinds",
+                 "parameters", "pairing", "monitor", "outputs"]),
     # the monitor over arrays (the vector engine's core)
     ("vector", ["vector", "vector.pairing", "vector.windows", "vector.arcs",
                 "vector.monitor"]),
@@ -48,7 +51,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # statuses, the session (what is published, and when), the stays
     ("session", ["status", "session", "stays"]),
     # bags (MCAP without ROS), the one recorder, the synthetic bags
-    ("bags", ["bag", "bag.encoding", "bag.writing", "bag.reading", "bag.arrays",
+    ("bags", ["bag.writing", "bag.reading", "bag.arrays",
               "bag.recovery", "interfaces", "recording", "wind_bags", "vibration_bags"]),
     # offline over bags: replay, archives, identification, figures
     ("offline", ["archive_stats", "replay", "replay.setup", "replay.results",

@@ -8,6 +8,7 @@ from pathlib import Path
 import yaml
 
 from cable_gallop_ros import parameters
+from cable_gallop_ros.sensors.kinds import KINDS
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,18 +41,16 @@ def test_params_file_holds_every_parameter_at_its_schema_default():
     assert params == expected  # every parameter, none unknown, each at its default
     for name in names:
         flat = {key: value for key, value in stays[name].items() if not isinstance(value, dict)}
-        flat |= {f"{parameters.ACCELEROMETER}{key}": value
-                 for key, value in stays[name].get("accelerometer", {}).items()}
-        # The file shows the first accelerometer; the further ones (accelerometer_2.* ...)
-        # are the first one's keys and defaults under another prefix.
-        further = {f"{prefix}{key[len(parameters.ACCELEROMETER):]}": parameters.
-                   STAY_BY_NAME[key].default for key in flat
-                   if key.startswith(parameters.ACCELEROMETER)
-                   for prefix in parameters.SENSOR_PREFIXES[1:]}
-        assert set(flat) | set(further) == set(parameters.STAY_BY_NAME)
-        accelerometer = {k: v for k, v in flat.items() if k.startswith("accelerometer.")}
-        assert accelerometer == {k: v for k, v in parameters.stay_defaults().items()
-                                 if k.startswith("accelerometer.")}
+        # The file shows the first sensor of each kind; the further ones (accelerometer_2.*
+        # ...) are the first one's keys and defaults under another prefix.
+        for kind in KINDS:
+            first = {f"{kind.prefix}{key}": value
+                     for key, value in stays[name].get(kind.name, {}).items()}
+            assert first == {k: v for k, v in parameters.stay_defaults().items()
+                             if k.startswith(kind.prefix)}, kind.name
+            flat |= first | {f"{prefix}{key[len(kind.prefix):]}": value
+                             for key, value in first.items() for prefix in kind.prefixes[1:]}
+        assert set(flat) == set(parameters.STAY_BY_NAME)
     # The file loads as the node would read it.
     loaded = parameters.load_parameters_file(REPO / "config" / "monitor.yaml")
     assert loaded.stay_names == names

@@ -28,8 +28,8 @@ from ..errors import UserError
 from ..files import FileInputError, OutputFile
 from ..monitor import NS_PER_S, Level, WindMonitor
 from ..outputs import CSV_FIELDS, DIAGNOSTICS_TOPIC, output_topic
-from ..parameters import ACCELEROMETER
 from ..recording import PARAMETERS_METADATA
+from ..sensors.accelerometer import ACCELEROMETER
 from ..session import MonitorSession
 from ..vector.monitor import BlockOutput
 from ..vibration.fleet import FleetHealth, StayHealth
@@ -331,7 +331,7 @@ def _accelerometer_topics(health: FleetHealth | None, topics: dict[str, str],
         if topics.get(topic) == IMU_TYPE:
             found[topic] = entry
         else:
-            which = "" if entry.sensor == ACCELEROMETER.rstrip(".") else f" {entry.sensor}"
+            which = "" if entry.sensor == ACCELEROMETER.name else f" {entry.sensor}"
             summary.losses.append(
                 f"stay {entry.name}{which}: the bag has no {IMU_TYPE} topic {topic}"
                 + (f" (it is {topics[topic]})" if topic in topics else ""))

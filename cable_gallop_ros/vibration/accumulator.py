@@ -51,10 +51,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..sensors.accelerometer import REJECT_REASONS, WINDOW_REJECT_REASONS
 
 NS_PER_S = 1_000_000_000
-REJECT_REASONS = ("not_finite", "above_limit", "out_of_order", "duplicate", "rate_high")
-WINDOW_REJECT_REASONS = ("too_many_missing", "gaps", "wrong_rate")
 
 
 _AXES = {"a1": 0, "a2": 1, "a3": 2}

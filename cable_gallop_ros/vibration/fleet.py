@@ -28,7 +28,8 @@ from typing import TYPE_CHECKING
 from ..errors import InputError, UserError
 from ..monitor import Level, LevelChange, StaySpec
 from ..outputs import AMPLITUDE, HEALTH_TOPICS
-from ..parameters import ACCELEROMETER, SENSOR_PREFIXES, NodeParameters, sensor_values
+from ..parameters import NodeParameters
+from ..sensors.accelerometer import ACCELEROMETER
 
 # The analysis needs scipy; a node without accelerometers starts without it (the
 # modules are imported where a stay has an accelerometer).
@@ -49,13 +50,7 @@ def _severity(level: Level) -> int:
     return -1 if level == Level.NOT_ASSESSED else int(level)
 
 
-def accelerometer_values(values: dict, prefix: str = ACCELEROMETER) -> dict:
-    """The parameters of one accelerometer of a stay (``prefix``: ``accelerometer.``,
-    ``accelerometer_2.`` ...), keys without the prefix."""
-    return sensor_values(values, prefix)
-
-
-def health_settings(stay: str, values: dict, prefix: str = ACCELEROMETER
+def health_settings(stay: str, values: dict, prefix: str = ACCELEROMETER.prefix
                     ) -> HealthSettings | None:
     """The health settings of one accelerometer of a stay from its parameters; None
     without a topic.
@@ -63,7 +58,7 @@ def health_settings(stay: str, values: dict, prefix: str = ACCELEROMETER
     Raises:
         InputError: one line naming the stay, for values the core refuses together.
     """
-    a = accelerometer_values(values, prefix)
+    a = ACCELEROMETER.values(values, prefix)
     if not a.get("topic"):
         return None
     from .accumulator import AccumulatorSettings
@@ -186,7 +181,7 @@ class StayHealth:
     malformed: int = 0
     no_clock: int = 0
     dropped: int = 0
-    sensor: str = ACCELEROMETER.rstrip(".")
+    sensor: str = ACCELEROMETER.name
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -382,10 +377,10 @@ class FleetHealth:
         configured = []
         for stay in stays:
             values = params.stays.get(stay.name, {})
-            for prefix in SENSOR_PREFIXES:
+            for prefix in ACCELEROMETER.prefixes:
                 settings = health_settings(stay.name, values, prefix)
                 if settings is not None:
-                    configured.append((stay, prefix, accelerometer_values(values, prefix),
+                    configured.append((stay, prefix, ACCELEROMETER.values(values, prefix),
                                        settings))
         if not configured:
             return
