@@ -1,8 +1,9 @@
 """gallop_monitor: the ROS 2 node around :class:`session.MonitorSession`.
 
 Subscribes to wind speed and direction (std_msgs Float64 or Float32, sensor-data
-QoS), and to each stay's accelerometers where configured (sensor_msgs/Imu), and
-publishes, per stay under the node's namespace:
+QoS), and to each stay's sensors where configured (each kind's message type,
+:mod:`sensors`: accelerometers sensor_msgs/Imu, a load cell geometry_msgs/WrenchStamped),
+and publishes, per stay under the node's namespace:
 
     <stay>/margin, utilization, critical_speed, least_margin, alpha, beta,
     damping_ratio                         std_msgs/Float64 (SI; angles in rad)
@@ -11,6 +12,8 @@ publishes, per stay under the node's namespace:
                                           std_msgs/Float64, stays with an accelerometer
                                           (several: combined, and
                                           <stay>/<sensor>/amplitude_ratio each)
+    <stay>/measured_force                 std_msgs/Float64, a stay with a load cell: its
+                                          force averaged over each window [N]
     fleet                                 std_msgs/Float64MultiArray (every stay, labelled)
     /diagnostics                          diagnostic_msgs/DiagnosticArray
     alerts                                std_msgs/String (JSON), reliable + transient local
@@ -37,6 +40,7 @@ from __future__ import annotations
 import difflib
 import functools
 import gc
+import importlib
 import math
 import sys
 import time
@@ -54,17 +58,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
-from sensor_msgs.msg import Imu
 from std_msgs.msg import Float32, Float64
 
 from . import parameters
 from .bag import BagError
-from .bag.encoding import (
-    IMU_TYPE,
-    decode_imu_sample,
-    decode_scalar,
-    encode_diagnostic_array,
-)
+from .bag.encoding import decode_scalar, encode_diagnostic_array
 from .errors import UserError
 from .files import printable
 from .monitor import MonitorSettings, WindMonitor, stay_profiles
@@ -79,7 +77,7 @@ from .status import (
     transport_status,
 )
 from .stays import check_stay_names, load_stays
-from .vibration.fleet import AnalysisWorker, FleetHealth, StayHealth
+from .vibration.fleet import AnalysisWorker, FleetHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
@@ -92,9 +90,15 @@ LOST_REPORTED = "lost as reported by the middleware"
 WRONG_TYPE = "publishers of another type"  # now, from the ROS graph
 TRANSPORT_COUNTERS = (RECEIVED_SPEED, RECEIVED_DIRECTION, LOST_GAPS, LOST_REPORTED,
                       "incompatible QoS", WRONG_TYPE)
-RECEIVED_IMU = "received accelerometer messages"  # with accelerometers only
 # Parameters rclpy declares itself, or that are not ours to check.
 _FOREIGN_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def message_class(type_name: str) -> type:
+    """The rclpy class of a message type named like "sensor_msgs/msg/Imu" (a sensor kind's
+    :attr:`sensors.SensorKind.message_type`)."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def _whole_numbers_as_reals(changed: list[RosParameter]) -> list[RosParameter]:
@@ -393,25 +397,26 @@ class GallopMonitorNode(Node):
             self._recorder.close()
         super().destroy_node()
 
-    # -- accelerometers -----------------------------------------------------
+    # -- sensors (accelerometers, load cells) -------------------------------
 
     def _start_health(self, p: dict) -> None:
-        """The accelerometer subscriptions (raw CDR: decoded here, recorded as received)
-        and the analysis worker with its bounded queue."""
-        self._imu_subscriptions = []
-        self._imu_topics: dict[str, str] = {}
+        """The sensors' subscriptions (raw CDR: decoded here by their kind, recorded as
+        received) and the analysis worker with its bounded queue."""
+        self._sensor_subscriptions = []
+        self._sensor_topics: dict[str, str] = {}
         self._worker = None
         if not self._health:
             return
-        self._transport[RECEIVED_IMU] = 0
         qos = QoSProfile(depth=p["input_queue_depth"],
                          reliability=qos_profile_sensor_data.reliability,
                          durability=qos_profile_sensor_data.durability,
                          history=qos_profile_sensor_data.history)
-        for entry in self._health.sensors:
+        for entry in self._health.inputs:
+            self._transport.setdefault(entry.kind.received, 0)
+            kind = message_class(entry.kind.message_type)
             try:
                 subscription = self.create_subscription(
-                    Imu, entry.topic, functools.partial(self._on_imu, entry), qos,
+                    kind, entry.topic, functools.partial(self._on_sensor, entry), qos,
                     raw=True, event_callbacks=SubscriptionEventCallbacks(
                         incompatible_qos=self._incompatible_input_qos,
                         message_lost=self._input_lost, use_default_callbacks=False))
@@ -419,8 +424,8 @@ class GallopMonitorNode(Node):
                 raise ParameterError(f"stays.{entry.name}.{entry.sensor}.topic = "
                                      f"{entry.topic!r} is not a valid topic name: "
                                      f"{str(exc).splitlines()[0]}") from None
-            self._imu_subscriptions.append((entry, subscription))
-            self._imu_topics[entry.key] = subscription.topic_name
+            self._sensor_subscriptions.append((entry, subscription))
+            self._sensor_topics[entry.key] = subscription.topic_name
         # Windows go to one worker thread, in the order they were cut; results come back
         # through a guard condition: published, recorded and levelled on the executor
         # thread, like everything else.
@@ -444,31 +449,34 @@ class GallopMonitorNode(Node):
         if failures:
             self.get_logger().error("\n".join(failures))
 
-    def _on_imu(self, entry: StayHealth, data: bytes) -> None:
-        """An accelerometer message, then every one already queued on the accelerometer
-        inputs: under load the executor pays its wait-set cost once per callback, and
-        20 000 messages per second must not mean 20 000 of them."""
-        self._handle_imu(entry, data)
-        for other, subscription in self._imu_subscriptions:
+    def _on_sensor(self, entry, data: bytes) -> None:
+        """A sensor message, then every one already queued on the sensor inputs: under
+        load the executor pays its wait-set cost once per callback, and 20 000 messages
+        per second must not mean 20 000 of them."""
+        self._handle_sensor(entry, data)
+        for other, subscription in self._sensor_subscriptions:
             with subscription.handle:
-                while (taken := subscription.handle.take_message(Imu, True)):
-                    self._handle_imu(other, taken[0])
+                while (taken := subscription.handle.take_message(subscription.msg_type,
+                                                                 True)):
+                    self._handle_sensor(other, taken[0])
 
-    def _handle_imu(self, entry: StayHealth, data: bytes) -> None:
-        self._transport[RECEIVED_IMU] += 1
+    def _handle_sensor(self, entry, data: bytes) -> None:
+        kind = entry.kind
+        self._transport[kind.received] += 1
         t_ns = self._now_ns()
         if self._sim_time and t_ns <= 0:
             entry.no_clock += 1  # no time to log it at: /clock missing
             return
         if self._recorder is not None:
-            self._recorder.record_input(self._imu_topics[entry.key], IMU_TYPE, data, t_ns)
+            self._recorder.record_input(self._sensor_topics[entry.key], kind.message_type,
+                                        data, t_ns)
         self.session.resolve(t_ns)  # a waiting speed joins the wind history first
         try:
-            sample = decode_imu_sample(data)
+            sample = kind.decode(data)
         except BagError:
             entry.malformed += 1
             return
-        job = self.session.cut(entry, *sample)
+        job = self.session.feed(entry, sample)
         if job is not None:
             self._worker.submit(entry, job, t_ns)  # a full queue drops it, counted
 

@@ -7,7 +7,8 @@ message's :class:`recording.FleetMessages`):
 
 - per stay, under ``<stay>/``: :data:`OUTPUT_TOPICS` (std_msgs/Float64, the values of
   :func:`published_values`) and, for a stay with an accelerometer,
-  :data:`HEALTH_TOPICS` (plus ``<sensor>/`` :data:`AMPLITUDE` with several);
+  :data:`HEALTH_TOPICS` (plus ``<sensor>/`` :data:`AMPLITUDE` with several), each sensor
+  kind's (:data:`SENSOR_TOPICS`: ``measured_force`` with a load cell);
 - the fleet message :data:`FLEET_TOPIC` (std_msgs/Float64MultiArray): every stay's
   :data:`FLEET_FIELDS` in :func:`fleet_layout`, the data of :func:`fleet_values`;
 - the alerts :data:`ALERTS_TOPIC` (std_msgs/String, JSON) and :data:`DIAGNOSTICS_TOPIC`;
@@ -21,6 +22,9 @@ from __future__ import annotations
 
 import math
 from typing import TYPE_CHECKING, NamedTuple
+
+from .sensors.accelerometer import ACCELEROMETER
+from .sensors.kinds import KINDS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -38,13 +42,13 @@ FLEET_FIELDS = (*OUTPUT_TOPICS, "level")
 ALERTS_TOPIC = "alerts"
 #: The diagnostic arrays (absolute, as ROS tools expect them).
 DIAGNOSTICS_TOPIC = "/diagnostics"
-#: Per-stay health topics (under ``<stay>/``); "{label}" is each mode of the model (v1,
-#: w1, ...). Units: frequency [Hz], measured_damping [-] (total damping ratio), tension [N]
-#: (mean static tension), tension_change [-] (tension / design - 1), amplitude_ratio [-]
-#: (largest zero-to-peak modal antinode amplitude / b), observed_onset [m/s] (the damping
-#: trend of the mode extrapolated to zero, beside the model's critical_speed).
-HEALTH_TOPICS = ("frequency/{label}", "measured_damping/{label}", "tension",
-                 "tension_change", "amplitude_ratio", "observed_onset/{label}")
+#: Per-stay health topics (under ``<stay>/``) of a stay with an accelerometer, "{label}"
+#: each mode of the model (v1, w1, ...): the accelerometer kind's outputs, units there
+#: (:data:`sensors.accelerometer.OUTPUTS`).
+HEALTH_TOPICS = ACCELEROMETER.outputs
+#: Every sensor kind's per-stay topics (a stay with a load cell adds ``measured_force``
+#: [N], its force averaged over each analysis window).
+SENSOR_TOPICS = tuple(topic for kind in KINDS for topic in kind.outputs)
 #: Suffix of a further topic of a stay with several accelerometers:
 #: ``<stay>/<sensor>/amplitude_ratio``, each sensor's largest modal amplitude / b [-].
 AMPLITUDE = "amplitude_ratio"

@@ -19,10 +19,11 @@ the log times in a bag), not a timer, so a replay of the node's recording publis
 at the same moments.
 
 With accelerometers (:class:`.vibration.fleet.FleetHealth`) every accepted wind pair
-also goes into the one wind history of the stays' health monitors; an accelerometer
-sample that completes a window *cuts* it (:meth:`MonitorSession.cut`: samples and mean
-wind fixed there); the window's analysis may run anywhere (the node: a worker thread;
-the replay: at once, :meth:`MonitorSession.on_accel`), and :meth:`MonitorSession.finish`
+also goes into the one wind history of the stays' health monitors; a sensor's sample
+goes in through :meth:`MonitorSession.feed` (a load cell's is kept for the windows), and
+an accelerometer sample that completes a window *cuts* it (samples and mean wind fixed
+there); the window's analysis may run anywhere (the node: a worker thread; the replay: at
+once, :meth:`MonitorSession.on_sensor`), and :meth:`MonitorSession.finish`
 publishes its health values stamped with the log time of the cutting sample, and the
 alert and /diagnostics when the stay's vibration level changes.
 """
@@ -38,6 +39,7 @@ from .status import Status, StatusArray, alert_json
 from .vibration.fleet import FleetHealth, StayHealth, combined_values
 
 if TYPE_CHECKING:  # the analysis (scipy) is imported only where a stay has an accelerometer
+    from .sensors.load_cell import LoadCell
     from .vibration.health import HealthResult, WindowJob
 
 
@@ -155,11 +157,11 @@ class MonitorSession:
             self.publish_diagnostics(now_ns)
         return changes
 
-    def cut(self, entry: StayHealth, stamp_ns: int, ax: float, ay: float,
-            az: float) -> WindowJob | None:
-        """Feed one accelerometer sample of ``entry`` (header stamp [ns], sensor axes
-        [m/s^2]); the window it completes (samples and mean wind fixed now), else None."""
-        return self.health.cut(entry, stamp_ns, ax, ay, az)
+    def feed(self, entry: StayHealth | LoadCell, sample: tuple) -> WindowJob | None:
+        """Feed one decoded sample of the sensor ``entry`` (its kind's decode: header
+        stamp [ns] first); the window an accelerometer sample completes (samples and mean
+        wind fixed now), else None."""
+        return self.health.feed(entry, sample)
 
     def finish(self, entry: StayHealth, result: HealthResult, t_ns: int
                ) -> LevelChange | None:
@@ -173,13 +175,13 @@ class MonitorSession:
             self._announce([change], t_ns)
         return change
 
-    def on_accel(self, entry: StayHealth, t_ns: int, stamp_ns: int, ax: float, ay: float,
-                 az: float) -> LevelChange | None:
-        """:meth:`resolve` at the sample's log time ``t_ns``, :meth:`cut`, and a window that
-        falls due analysed and published at once (the replay); the vibration level change,
-        if any."""
+    def on_sensor(self, entry: StayHealth | LoadCell, t_ns: int, sample: tuple
+                  ) -> LevelChange | None:
+        """:meth:`resolve` at the sample's log time ``t_ns``, :meth:`feed`, and a window
+        that falls due analysed and published at once (the replay); the vibration level
+        change, if any."""
         self.resolve(t_ns)
-        job = self.cut(entry, stamp_ns, ax, ay, az)
+        job = self.feed(entry, sample)
         if job is None:
             return None
         return self.finish(entry, self.health.analyse(entry, job), t_ns)

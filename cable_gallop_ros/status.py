@@ -167,14 +167,17 @@ def anemometer_status(monitor: WindMonitor, now_ns: int, node_label: str,
     return out.status(status_name(node_label, ANEMOMETER), hardware_id)
 
 
-def vibration_status(stay: StayVibration, node_label: str) -> Status:
+def vibration_status(stay: StayVibration, node_label: str, now_ns: int = 0) -> Status:
     """The status ``"<node>: <stay> vibration"`` of one stay's accelerometers: the stay's
     level (the latest combination of its accelerometers' windows: modal amplitude against
     the limit, tension against the design), what each accelerometer's latest window
     identified, and each one's input counters (keys prefixed with the accelerometer's
     name when the stay has several). An input that rejects samples, withholds windows or
     drops them (the node's analysis queue full), or an accelerometer left out of the
-    stay's latest combination (silent, or its windows late), is WARN at least."""
+    stay's latest combination (silent, or its windows late), is WARN at least. A stay's
+    load cell adds its values (its force beside the vibration tension of the latest
+    window: :meth:`sensors.load_cell.LoadCell.status_values`) and is WARN when it rejects
+    readings, is stale at ``now_ns`` [ns] or disagrees with the vibration tension."""
     out = _Builder()
     if stay.last is None:
         first = stay.sensors[0].monitor
@@ -205,6 +208,8 @@ def vibration_status(stay: StayVibration, node_label: str) -> Status:
                                "no window yet" if entry.last is None else
                                f"its last ended at {entry.last[0].window.end_ns / 1e9:.0f} s")
                             + ")")
+    if stay.load_cell is not None:
+        troubles += stay.load_cell.troubles(now_ns)
     if troubles:
         out.merge_summary(WARN, ", ".join(troubles))
     out.add("level", stay.level.name)
@@ -220,6 +225,9 @@ def vibration_status(stay: StayVibration, node_label: str) -> Status:
                     if combined.tension is None else _fmt(combined.tension.tension, 0))
     for entry in stay.sensors:
         _sensor_values(out, entry, f"{entry.sensor} " if several else "")
+    if stay.load_cell is not None:
+        for key, value in stay.load_cell.status_values(now_ns):
+            out.add(key, value)
     return out.status(status_name(node_label, f"{stay.name} {VIBRATION}"), stay.topic)
 
 
@@ -283,7 +291,8 @@ class StatusArray(Sequence[Status]):
         self._label = node_label
         self._others = [anemometer_status(monitor, now_ns, node_label, hardware_id)]
         if health:
-            self._others.extend(vibration_status(entry, node_label) for entry in health.stays)
+            self._others.extend(vibration_status(entry, node_label, now_ns)
+                                for entry in health.stays)
 
     def __len__(self) -> int:
         return len(self._stays) + len(self._others)

@@ -10,7 +10,10 @@ window results: frequencies and damping combined over the non-overlapping window
 the windows whose own tension was read (no galloping, frequencies that fit one tension:
 :func:`vibration.health.window_tension`), the measured damping of each mode against the model's
 at the measured wind in wind-speed bins, the damping trend extrapolated to an
-observed onset speed beside the model's V_cr, and the response levels.
+observed onset speed beside the model's V_cr, and the response levels. A load cell topic
+(geometry_msgs/WrenchStamped, :mod:`sensors.load_cell`) is read beside it: its force over
+the windows whose tension was read, against the vibration tension at its anchorage
+(:func:`load_cell_comparison`).
 :func:`retune` writes the cable file of the stay as measured and reports how V_cr at
 the design direction moves. :meth:`BagIdentification.to_json` is what
 ``identify --json`` prints (fields in doc/json.md).
@@ -39,6 +42,14 @@ from .model_file import PrecomputedModel
 from .monitor import MonitorSettings, pairing_settings
 from .pairing import WindPairing
 from .precompute import config_from_model
+from .sensors.load_cell import (
+    ForceComparison,
+    ForceWindow,
+    LoadCell,
+    LoadCellSettings,
+    anchorage_tension,
+    compare,
+)
 from .vibration.accumulator import AccumulatorSettings, SensorStatistics, no_window_reason
 from .vibration.damping_trend import DampingPoint, OnsetEstimate, bin_by_speed
 from .vibration.health import (
@@ -117,6 +128,7 @@ class BagIdentification:
     retuned: dict | None = None
     reason: str = ""
     damping_flag: dict[str, str] = field(default_factory=dict)
+    load_cell: LoadCellResult | None = None
 
     @property
     def trend(self) -> list[HealthResult]:
@@ -206,7 +218,97 @@ class BagIdentification:
                       "missing_bins": self.stats.missing_bins,
                       "windows_withheld": dict(self.stats.windows_rejected)},
             "cost_per_window_s": float(np.mean(costs)) if costs else None,
+            "load_cell": None if self.load_cell is None else self.load_cell.to_json(),
         }
+
+
+@dataclass
+class LoadCellResult:
+    """A bag's load cell beside the vibration method (see :func:`load_cell_comparison`).
+
+    Attributes:
+        topic: its WrenchStamped topic; cell: the validated readings and counters.
+        window: its force over the windows whose tension was read (pooled).
+        comparison: against the combined vibration tension at its anchorage, or None
+            (``reason`` says why).
+    """
+
+    topic: str
+    cell: LoadCell
+    window: ForceWindow
+    comparison: ForceComparison | None
+    reason: str = ""
+
+    def to_json(self) -> dict:
+        """Plain JSON values (SI units; nan becomes null)."""
+        c, w, s = self.comparison, self.window, self.cell.settings
+        return {
+            "topic": self.topic, "anchorage": s.anchorage, "axis": s.axis,
+            "accepted": self.cell.accepted, "rejected": dict(self.cell.rejected),
+            "samples": w.samples, "rate_hz": w.rate, "force": w.force,
+            "force_sigma": None if c is None else c.force_sigma,
+            "vibration_tension": None if c is None else c.tension,
+            "vibration_tension_sigma": None if c is None else c.tension_sigma,
+            "difference": None if c is None else c.difference,
+            "difference_sigma": None if c is None else c.difference_sigma,
+            "difference_ratio": None if c is None else c.ratio,
+            "agree": None if c is None else c.agree,
+            "uncertainty": s.uncertainty, "tension_tolerance": s.tension_tolerance,
+            "reason": self.reason}
+
+
+def choose_force_topic(bag: VibrationBag, stay: str, topic: str | None) -> str | None:
+    """The load cell topic: ``topic`` if given, else ``/<stay>/force`` or the bag's only
+    WrenchStamped topic; None when the bag has none.
+
+    Raises:
+        BagError: ``topic`` is not a WrenchStamped topic of the bag, or several to choose
+            from.
+    """
+    topics = sorted(bag.forces)
+    if topic is not None:
+        if topic not in bag.forces:
+            raise BagError(f"the bag has no geometry_msgs/msg/WrenchStamped topic {topic} "
+                           f"(WrenchStamped topics: {', '.join(topics) or 'none'})")
+        return topic
+    mine = [t for t in topics if t.endswith(f"/{stay}/force")]
+    if len(mine) == 1 or len(topics) <= 1:
+        return (mine or topics or [None])[0]
+    raise BagError(f"several WrenchStamped topics ({', '.join(topics)}): name the load "
+                   "cell's with --load-cell-topic")
+
+
+def load_cell_comparison(bag: VibrationBag, topic: str, settings: LoadCellSettings,
+                         result: BagIdentification) -> LoadCellResult:
+    """The load cell's readings through :class:`sensors.load_cell.LoadCell` (validated as
+    the node validates them), averaged over each trend window whose tension was read,
+    pooled, and compared with the combined vibration tension at its anchorage."""
+    stamps, forces = bag.forces[topic]
+    span = (int(stamps[-1]) - int(stamps[0])) / NS_PER_S if len(stamps) else 0.0
+    cell = LoadCell(result.stay.config.name, settings, horizon=span + 2.0)
+    for t_ns, (fx, fy, fz) in zip(stamps.tolist(), forces.T.tolist()):
+        cell.feed((t_ns, fx, fy, fz))
+    windows = [cell.window_force(r.window.start_ns, r.window.end_ns)
+               for r in result.trend if r.tension is not None]
+    good = [w for w in windows if not w.reason]
+    n = sum(w.samples for w in good)
+    if n:
+        mean = sum(w.samples * w.force for w in good) / n
+        spread = sum(w.samples * (w.scatter ** 2 + (w.force - mean) ** 2) for w in good) / n
+        length = sum((w.end_ns - w.start_ns) / NS_PER_S for w in good)
+        pooled = ForceWindow(good[0].start_ns, good[-1].end_ns, mean, math.sqrt(spread), n,
+                             n / length)
+    else:
+        reasons = sorted({w.reason for w in windows})
+        pooled = ForceWindow(0, 0, math.nan, math.nan, 0, math.nan,
+                             ", ".join(reasons) or "no window with a tension")
+    comparison, reason = None, pooled.reason
+    if result.tension is None:
+        reason = reason or f"no vibration tension ({result.tension_reason})"
+    elif not pooled.reason:
+        tension, sigma = anchorage_tension(result.tension, settings.anchorage)
+        comparison = compare(pooled, tension, sigma, settings)
+    return LoadCellResult(topic, cell, pooled, comparison, reason)
 
 
 def _design_tension(config: CableConfig) -> float:
@@ -290,7 +392,8 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
                  output_rate: float = DEFAULT_OUTPUT_RATE,
                  speed_topic: str | None = None, direction_topic: str | None = None,
                  identification: IdentificationSettings | None = None,
-                 limits: AcceptanceLimits | None = None, progress=None
+                 limits: AcceptanceLimits | None = None, progress=None,
+                 load_cell_topic: str | None = None, load_cell_anchorage: str | None = None
                  ) -> BagIdentification:
     """Identify the health of a stay from one accelerometer topic of a bag.
 
@@ -311,6 +414,9 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
             wind/speed and wind/direction; none: frequencies and tension only).
         identification, limits: method settings and the acceptance limit.
         progress: optional callable(done, total) over the samples.
+        load_cell_topic: the load cell's WrenchStamped topic (default ``/<stay>/force`` or
+            the only one; none in the bag: no comparison).
+        load_cell_anchorage: "lower" or "upper" (default: the bag's recipe, else lower).
 
     Raises:
         BagError: unreadable bag, no or ambiguous Imu topic, unusable wind topics.
@@ -353,6 +459,12 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     if not results:
         out.reason = no_window_reason(monitor.stats, settings.accumulator,
                                       monitor.accumulator.run, int(stamps[0]))
+    force_topic = choose_force_topic(bag, model.config.name, load_cell_topic)
+    if force_topic is not None:
+        spec = bag.recipe.load_cell if bag.recipe is not None else None
+        anchorage = load_cell_anchorage or (spec.anchorage if spec is not None else "lower")
+        out.load_cell = load_cell_comparison(
+            bag, force_topic, LoadCellSettings(force_topic, anchorage=anchorage), out)
     return out
 
 
@@ -581,12 +693,29 @@ def summary_text(result: BagIdentification) -> str:
             lines.append(f"  damping trend of {label}: onset {onset.speed:.2f} +/- "
                          f"{onset.sigma:.2f} m/s (model V_cr "
                          f"{_number(result.model_critical_speed, '.2f')} m/s)")
+    if result.load_cell is not None:
+        lines.append(_load_cell_text(result.load_cell))
     if result.retuned is not None:
         r = result.retuned
         lines.append(f"  retuned cable {r['path']}: V_cr at theta = {r['theta_deg']:g} deg "
                      f"{r['V_cr_design']:.3f} -> {r['V_cr_measured']:.3f} m/s "
                      f"({r['V_cr_shift']:+.3f} m/s)")
     return "\n".join(lines)
+
+
+def _load_cell_text(lc: LoadCellResult) -> str:
+    """The summary's load cell line."""
+    head = f"  load cell {lc.topic}: {lc.cell.accepted} readings"
+    rejected = sum(lc.cell.rejected.values())
+    if rejected:
+        head += f" ({rejected} rejected)"
+    c = lc.comparison
+    if c is None:
+        return f"{head}; no comparison ({lc.reason})"
+    return (f"{head}; force {c.force:.0f} +/- {c.force_sigma:.0f} N, vibration tension at "
+            f"the {c.anchorage} anchorage {c.tension:.0f} +/- {c.tension_sigma:.0f} N: "
+            f"difference {100 * c.ratio:+.2f} +/- {100 * c.difference_sigma / c.tension:.2f} "
+            f"%, {'they agree' if c.agree else 'they DISAGREE'}")
 
 
 def report_identification(bag: str | Path, model: PrecomputedModel, topics: dict[str, str],

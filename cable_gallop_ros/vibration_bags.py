@@ -14,6 +14,10 @@ through :class:`bag.writing.BagWriter`) with
   anemometer resolution (0.01 m/s, 0.1 deg);
 - ``/<stay>/accel``: sensor_msgs/msg/Imu, linear_acceleration in the sensor frame, header
   stamp = sample time = log time;
+- with a load cell (:class:`LoadCellSpec`), ``/<stay>/force``:
+  geometry_msgs/msg/WrenchStamped, the static tension of the simulated stay at the load
+  cell's anchorage (the catenary's: the simulator's true tension) times its calibration
+  gain, with white noise, in wrench.force.x [N];
 - a metadata record ``cable_gallop_ros.vibration_recipe`` with the recipe as JSON, the
   software version and the command that regenerates the file.
 
@@ -33,7 +37,16 @@ import numpy as np
 
 from . import __version__
 from .bag import BagError
-from .bag.encoding import IMU_TYPE, decode_imu, decode_scalar, encode_float64, encode_imu
+from .bag.encoding import (
+    IMU_TYPE,
+    WRENCH_TYPE,
+    decode_imu,
+    decode_scalar,
+    decode_wrench_force,
+    encode_float64,
+    encode_imu,
+    encode_wrench_stamped,
+)
 from .bag.reading import ReadReport, read_bag
 from .bag.writing import BagWriter
 from .config import CableConfig, load_cable
@@ -56,6 +69,34 @@ DIRECTION_RESOLUTION = 0.1  # deg
 
 
 @dataclass(frozen=True)
+class LoadCellSpec:
+    """A load cell at an anchorage of the simulated stay.
+
+    Attributes:
+        anchorage: "lower" or "upper": whose static tension it reads.
+        rate: sample rate [Hz].
+        noise: white noise of one reading / the true force [-].
+        gain: reading / true force [-] (1.1: a 10 % calibration error).
+        frame_id: header.frame_id of the messages.
+    """
+
+    anchorage: str = "lower"
+    rate: float = 1.0
+    noise: float = 0.002
+    gain: float = 1.0
+    frame_id: str = "load_cell"
+
+    def __post_init__(self) -> None:
+        if self.anchorage not in ("lower", "upper"):
+            raise InputError("load cell anchorage must be lower or upper")
+        if not (math.isfinite(self.rate) and 0.0 < self.rate <= 1000.0):
+            raise InputError("load cell rate must lie in (0, 1000] Hz")
+        if not (math.isfinite(self.noise) and self.noise >= 0.0
+                and math.isfinite(self.gain) and self.gain > 0.0):
+            raise InputError("load cell noise must be >= 0 and its gain > 0")
+
+
+@dataclass(frozen=True)
 class VibrationRecipe:
     """One synthetic stay recording.
 
@@ -69,6 +110,7 @@ class VibrationRecipe:
         settings: wind field and numerics (spin-up, coherence length, force grid).
         modes: modes of the simulated Galerkin model (v1, v2, w1, w2: the resonant pair
             v1/w2 and the fundamental w1).
+        load_cell: a load cell on ``/<stay>/force``, or None.
         start_time: time of the first sample [s since the epoch].
         note: what the recording is for.
     """
@@ -82,11 +124,17 @@ class VibrationRecipe:
     modes: tuple[str, ...] = ("v1", "v2", "w1", "w2")
     start_time: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z
     note: str = ""
+    load_cell: LoadCellSpec | None = None
 
     @property
     def accel_topic(self) -> str:
         """Topic of the accelerometer."""
         return f"/{self.stay}/accel"
+
+    @property
+    def force_topic(self) -> str:
+        """Topic of the load cell."""
+        return f"/{self.stay}/force"
 
     def cable_path(self) -> Path:
         """The cable YAML (a package URL resolved to the installed copy)."""
@@ -106,6 +154,8 @@ def recipe_from_dict(data: dict) -> VibrationRecipe:
     sensor = dict(data.pop("sensor"))
     for key in ("bias", "drift_rate", "axis_map"):
         sensor[key] = tuple(sensor[key])
+    load_cell = data.pop("load_cell", None)
+    data["load_cell"] = None if load_cell is None else LoadCellSpec(**load_cell)
     return VibrationRecipe(wind=WindRecipe(**data.pop("wind")),
                            sensor=AccelerometerSpec(**sensor),
                            settings=SimulationSettings(**settings),
@@ -181,6 +231,25 @@ VIBRATION_PRESETS: dict[str, VibrationRecipe] = {
 }
 
 
+# The calm record with a load cell at the lower anchorage: its accelerometer and wind are
+# the calm preset's, message for message (the load cell's noise has its own stream).
+VIBRATION_PRESETS["load_cell"] = dataclasses.replace(
+    VIBRATION_PRESETS["calm"], load_cell=LoadCellSpec(),
+    note="the calm record with a load cell at the lower anchorage (1 Hz, 0.2 % noise): its "
+         "force beside the vibration-method tension")
+
+
+def load_cell_forces(recipe: VibrationRecipe, times: np.ndarray) -> np.ndarray:
+    """The readings [N] of the recipe's load cell at ``times`` [s from the start]: the
+    static tension at its anchorage of the simulated stay (tension factor applied) times
+    its gain, with white noise of its own seeded stream."""
+    spec = recipe.load_cell
+    true = tensions(solve_static(stay_config(recipe).cable))[spec.anchorage]
+    stream = np.random.SeedSequence(recipe.wind.seed).spawn(4)[3]  # the simulation's 3 first
+    noise = np.random.Generator(np.random.PCG64(stream)).standard_normal(len(times))
+    return spec.gain * true * (1.0 + spec.noise * noise)
+
+
 def preset_recipe(name: str, seed: int | None = None, duration: float | None = None
                   ) -> VibrationRecipe:
     """The recipe of preset ``name`` with its seed or record length [s] replaced (a
@@ -241,6 +310,14 @@ def write_vibration_bag(path: str | Path, recipe: VibrationRecipe, command: str 
         accel = bag.channel(recipe.accel_topic, IMU_TYPE, "sensor")
         others = [(bag.channel(topic, IMU_TYPE, "sensor"), other.readings.T)
                   for topic, other in more]
+        forces: list[tuple[int, float]] = []
+        if recipe.load_cell is not None:
+            force = bag.channel(recipe.force_topic, WRENCH_TYPE, "sensor")
+            times = np.arange(0.0, float(result.sample_times[-1]) + 1e-9,
+                              1.0 / recipe.load_cell.rate)
+            forces = list(zip((start_ns + np.round(times * 1e9).astype(np.int64)).tolist(),
+                              load_cell_forces(recipe, times).tolist()))
+        f = 0
         if any(len(readings) != len(result.readings.T) for _, readings in others):
             raise InputError("further accelerometers must have the first one's samples")
         wind_ns = start_ns + np.round(result.wind_times * 1e9).astype(np.int64)
@@ -255,6 +332,10 @@ def write_vibration_bag(path: str | Path, recipe: VibrationRecipe, command: str 
                 v = round(float(result.wind_speed[j]) / SPEED_RESOLUTION) * SPEED_RESOLUTION
                 bag.write(speed, int(wind_ns[j]), encode_float64(v))
                 j += 1
+            while f < len(forces) and forces[f][0] <= t_ns:
+                bag.write(force, forces[f][0], encode_wrench_stamped(
+                    forces[f][0], recipe.load_cell.frame_id, (forces[f][1], 0.0, 0.0)))
+                f += 1
             bag.write(accel, int(t_ns), encode_imu(int(t_ns), sensor.frame_id, readings[k],
                                                    variance))
             for channel, values in others:
@@ -269,6 +350,7 @@ class VibrationBag:
 
     Attributes:
         accel: Imu topic -> (stamps [ns], readings [m/s^2] of shape (3, k), frame_id).
+        forces: WrenchStamped topic -> (stamps [ns], wrench.force [N] of shape (3, k)).
         scalars: Float64/Float32 topic -> (log times [ns], values) (the wind among them).
         recipe: the recipe of the metadata record, or None (a real recording).
         undecodable: messages that did not decode (counted, skipped).
@@ -276,6 +358,7 @@ class VibrationBag:
     """
 
     accel: dict[str, tuple[np.ndarray, np.ndarray, str]]
+    forces: dict[str, tuple[np.ndarray, np.ndarray]]
     scalars: dict[str, tuple[np.ndarray, np.ndarray]]
     recipe: VibrationRecipe | None
     undecodable: int
@@ -286,8 +369,8 @@ SCALAR_TYPES = (FLOAT64, "std_msgs/msg/Float32")
 
 
 def read_vibration_bag(path: str | Path) -> VibrationBag:
-    """Read every Imu topic and every scalar (wind) topic of a bag, damage tolerant: what
-    does not decode is counted and skipped.
+    """Read every Imu topic, every WrenchStamped (load cell) topic and every scalar (wind)
+    topic of a bag, damage tolerant: what does not decode is counted and skipped.
 
     Raises:
         BagError: as :func:`bag.reading.read_bag` (missing, empty, not MCAP),
@@ -298,6 +381,7 @@ def read_vibration_bag(path: str | Path) -> VibrationBag:
     values: dict[str, list[tuple[float, float, float]]] = {}
     frames: dict[str, str] = {}
     scalars: dict[str, tuple[list[int], list[float]]] = {}
+    wrenches: dict[str, list[tuple[int, float, float, float]]] = {}
     bad = 0
     for msg in read_bag(path, report):
         try:
@@ -306,6 +390,8 @@ def read_vibration_bag(path: str | Path) -> VibrationBag:
                 stamps.setdefault(msg.topic, []).append(imu.stamp_ns)
                 values.setdefault(msg.topic, []).append(imu.acceleration)
                 frames.setdefault(msg.topic, imu.frame_id)
+            elif msg.type_name == WRENCH_TYPE:
+                wrenches.setdefault(msg.topic, []).append(decode_wrench_force(msg.data))
             elif msg.type_name in SCALAR_TYPES:
                 value = decode_scalar(msg.data, msg.type_name)
                 times, numbers = scalars.setdefault(msg.topic, ([], []))
@@ -326,4 +412,7 @@ def read_vibration_bag(path: str | Path) -> VibrationBag:
              for topic in stamps}
     arrays = {topic: (np.array(t, dtype=np.int64), np.array(v, dtype=float))
               for topic, (t, v) in scalars.items()}
-    return VibrationBag(accel, arrays, recipe, bad, report)
+    forces = {topic: (np.array([r[0] for r in rows], dtype=np.int64),
+                      np.array([r[1:] for r in rows], dtype=float).T.reshape(3, -1))
+              for topic, rows in wrenches.items()}
+    return VibrationBag(accel, forces, arrays, recipe, bad, report)

@@ -29,6 +29,18 @@
           rate_tolerance: 0.05       # largest relative deviation of the measured rate
           amplitude_limit_ratio: 0.5 # ERROR at 0.5 b zero-to-peak, WARN at 80 % of it
           tension_tolerance: 0.05    # WARN beyond 5 % (and 2 sigma) from the design
+        # The stay's load cell (its force beside the vibration tension; needs the
+        # accelerometer, over whose windows it is averaged): topic "" = none.
+        load_cell:
+          topic: ""                  # geometry_msgs/msg/WrenchStamped; stamp = sample time
+          axis: x                    # the component of wrench.force that is the cable force
+          anchorage: lower           # whose static tension it reads: lower or upper
+          rate: 10.0                 # Hz, nominal input rate
+          rate_tolerance: 0.05       # largest relative deviation of a window's rate
+          stale_timeout: 5.0         # s, stale without an accepted reading
+          max_force: 50000000.0      # N, larger readings are rejected
+          uncertainty: 0.01          # relative standard uncertainty of its calibration
+          tension_tolerance: 0.05    # WARN beyond 5 % (and 2 sigma) from the vibration
     speed_topic: wind/speed
     direction_topic: wind/direction
     input_type: Float64

@@ -38,7 +38,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     ("margin", ["margin_tables", "margin"]),
     # one parameter's entry, the sensor kinds (what each declares), the one parameter
     # schema, the one pairing rule, the monitor, the output vocabulary
-    ("monitor", ["parameter_schema", "sensors", "sensors.accelerometer", "sensors.kinds",
+    ("monitor", ["parameter_schema", "sensors", "sensors.accelerometer", "sensors.load_cell",
+                 "sensors.kinds",
                  "parameters", "pairing", "monitor", "outputs"]),
     # the monitor over arrays (the vector engine's core)
     ("vector", ["vector", "vector.pairing", "vector.windows", "vector.arcs",

@@ -1,17 +1,29 @@
 """The sensor-kind interface (cable_gallop_ros.sensors): the accelerometer's declarations
 reproduce the parameters the node had before the interface (names, defaults, ranges, units,
-descriptions), so existing params files work unchanged; a stay's keys find their kind."""
+descriptions), so existing params files work unchanged; a stay's keys find their kind. The
+load cell: its validation counters, its window averages (against numpy) and its comparison
+with the vibration tension."""
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
+import numpy as np
 import pytest
 
 from cable_gallop_ros import parameters
 from cable_gallop_ros.sensors.accelerometer import ACCELEROMETER
 from cable_gallop_ros.sensors.kinds import KINDS, kind_of_key
+from cable_gallop_ros.sensors.load_cell import (
+    LOAD_CELL,
+    ForceWindow,
+    LoadCell,
+    LoadCellSettings,
+    compare,
+)
 
+NS = 1_000_000_000
 # The first accelerometer's entries as the node declared them before the sensor interface
 # (taken from parameters.STAY_SCHEMA of main at 3feec0b): (name, type, default, unit, low,
 # high, description). Every one is read-only and in the "stay" section.
@@ -99,3 +111,73 @@ def test_a_kind_declares_what_the_rest_of_the_package_reads(kind):
     values = {key: spec.default for key, spec in zip(kind.keys, kind.schema)} | {
         "topic": "t"}
     assert kind.problems(f"stays.s.{kind.prefix}", values) == []
+
+
+# ---------------------------------------------------------------------------
+# The load cell: validation counters, window averages, the comparison
+
+
+def _cell(**settings) -> LoadCell:
+    return LoadCell("s", LoadCellSettings("force", **settings), horizon=100.0)
+
+
+def test_load_cell_readings_are_validated_and_counted():
+    cell = _cell(max_force=2.0e6)
+    samples = [(1, 7.0e5, 0.0, 0.0), (2, math.nan, 0.0, 0.0), (3, math.inf, 0.0, 0.0),
+               (4, -5.0, 0.0, 0.0), (5, 3.0e6, 0.0, 0.0), (1, 7.1e5, 0.0, 0.0),
+               (6, 7.2e5, 0.0, 0.0)]
+    for sample in samples:
+        cell.feed(sample)
+    assert cell.accepted == 2 and cell.last_force == 7.2e5 and cell.last_ns == 6
+    assert cell.rejected == {"not_finite": 2, "negative": 1, "above_limit": 1,
+                             "out_of_order": 1}
+    assert set(cell.rejected) == set(LOAD_CELL.counters) - {"malformed", "no_clock"}
+    # the axis chooses the component of wrench.force
+    other = _cell(axis="z")
+    other.feed((1, -1.0, 0.0, 5.0e5))
+    assert other.accepted == 1 and other.last_force == 5.0e5
+
+
+def test_load_cell_window_mean_scatter_and_rate_against_numpy():
+    rng = np.random.default_rng(3)
+    forces = 7.0e5 + 1.4e3 * rng.standard_normal(600)
+    cell = _cell(rate=10.0)
+    stamps = [10 * NS + k * NS // 10 for k in range(len(forces))]  # 10 Hz from t = 10 s
+    for t, f in zip(stamps, forces):
+        cell.feed((t, f, 0.0, 0.0))
+    window = cell.window_force(20 * NS, 60 * NS)  # the seconds 20 ... 59: 400 readings
+    inside = forces[100:500]
+    assert window.samples == 400 and window.reason == ""
+    assert window.force == pytest.approx(inside.mean(), rel=1e-12)
+    assert window.scatter == pytest.approx(inside.std(), rel=1e-6)
+    assert window.rate == pytest.approx(10.0)
+    slow = _cell(rate=20.0)  # the readings come at half the nominal rate
+    for t, f in zip(stamps, forces):
+        slow.feed((t, f, 0.0, 0.0))
+    assert slow.window_force(20 * NS, 60 * NS).reason == "wrong_rate"
+    assert slow.window_force(200 * NS, 260 * NS).reason == "no_samples"
+    assert slow.windows_withheld == {"no_samples": 1, "wrong_rate": 1}
+
+
+def test_load_cell_agrees_within_the_combined_uncertainty_or_the_tolerance():
+    window = ForceWindow(0, 100 * NS, 7.0e5, 1.0e3, 100, 1.0)
+    settings = LoadCellSettings("f", uncertainty=0.01, tension_tolerance=0.05)
+    same = compare(window, 7.05e5, 1.0e3, settings)
+    assert same.agree and same.difference == pytest.approx(-5.0e3)
+    # sigma: 1 % of the force, the scatter / sqrt(n), the tension's sigma
+    assert same.difference_sigma == pytest.approx(math.sqrt(7.0e3**2 + 1.0e2**2 + 1.0e3**2))
+    off = compare(ForceWindow(0, 100 * NS, 7.7e5, 1.0e3, 100, 1.0), 7.0e5, 1.0e3, settings)
+    assert not off.agree and off.ratio == pytest.approx(0.1)  # a 10 % calibration offset
+    assert "they disagree" in off.text()
+    assert compare(dataclasses.replace(window, reason="wrong_rate", force=math.nan),
+                   7.0e5, 1.0e3, settings) is None
+
+
+def test_a_load_cell_needs_the_stays_accelerometer_and_its_own_topic():
+    values = parameters.stay_defaults() | {"load_cell.topic": "force"}
+    found = parameters.stay_problems("s", values)
+    assert found == ["stays.s.load_cell.topic is set but stays.s.accelerometer.topic is "
+                     "not (a load cell is read over the accelerometer's windows)"]
+    values |= {"accelerometer.topic": "force", "accelerometer.rate": 2.0}
+    (found,) = parameters.stay_problems("s", values)
+    assert "is also stays.s.accelerometer.topic: each load cell needs its own topic" in found

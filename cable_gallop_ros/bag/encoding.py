@@ -2,7 +2,8 @@
 
 No ROS import: CDR (little endian, decoded in either byte order) for the few types the
 project writes without rclpy (std_msgs Float64, Float32, String and Float64MultiArray,
-diagnostic_msgs/DiagnosticArray, an accelerometer's sensor_msgs/Imu) is encoded here;
+diagnostic_msgs/DiagnosticArray, an accelerometer's sensor_msgs/Imu, a load cell's
+geometry_msgs/WrenchStamped) is encoded here;
 other types come pre-serialised (the node's inputs, rclpy's serializer). The
 ``offered_qos_profiles`` channel metadata of rosbag2 is written and read here too. No
 MCAP library either: this is all the node needs when it does not record.
@@ -54,7 +55,15 @@ MESSAGE_DEFINITIONS = {
     + _SEPARATOR + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
     + _SEPARATOR + "MSG: builtin_interfaces/Time\n" + _TIME,
 }
+# A load cell's readings (the cable force): the force in wrench.force, torque zero.
+MESSAGE_DEFINITIONS["geometry_msgs/msg/WrenchStamped"] = (
+    "std_msgs/Header header\nWrench wrench\n" + _SEPARATOR
+    + "MSG: geometry_msgs/Wrench\nVector3 force\nVector3 torque\n"
+    + _SEPARATOR + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + _SEPARATOR + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    + _SEPARATOR + "MSG: builtin_interfaces/Time\n" + _TIME)
 IMU_TYPE = "sensor_msgs/msg/Imu"
+WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 
 # rmw's "infinite" duration as rosbag2 writes it in offered_qos_profiles.
 INFINITE_DURATION = {"sec": 2147483647, "nsec": 4294967295}
@@ -333,26 +342,28 @@ def encode_imu(stamp_ns: int, frame_id: str, acceleration, acceleration_variance
     return out.data()
 
 
-def _imu_layout(data: bytes) -> tuple[str, int, int, int]:
-    """(byte order, stamp [ns], end of frame_id, offset of the 37 doubles) of a CDR
-    sensor_msgs/msg/Imu, every length checked.
+def _stamped_layout(data: bytes, what: str = "Imu", doubles: int = _IMU_DOUBLES
+                    ) -> tuple[str, int, int, int]:
+    """(byte order, stamp [ns], end of frame_id, offset of the doubles) of a CDR message
+    that is a std_msgs/Header and then ``doubles`` float64 (sensor_msgs/msg/Imu: 37,
+    geometry_msgs/msg/WrenchStamped: 6), every length checked.
 
     Raises:
         BagError: on a short, truncated or malformed payload.
     """
     if len(data) < 16:
-        raise BagError(f"Imu payload of {len(data)} bytes is too short")
+        raise BagError(f"{what} payload of {len(data)} bytes is too short")
     header = data[:4]
     if header != _CDR_LE and header != _CDR_BE:
-        raise BagError(f"Imu payload has an unknown CDR header {bytes(header).hex()}")
+        raise BagError(f"{what} payload has an unknown CDR header {bytes(header).hex()}")
     order = "<" if header == _CDR_LE else ">"
     sec, nanosec, length = struct.unpack_from(order + "iII", data, 4)
     end = 16 + length
     if length < 1 or end > len(data) or data[end - 1] != 0:
-        raise BagError("Imu payload has a malformed frame_id")
+        raise BagError(f"{what} payload has a malformed frame_id")
     start = 4 + (-(-(end - 4) // 8)) * 8  # the doubles are 8-aligned after the header
-    if start + 8 * _IMU_DOUBLES > len(data):
-        raise BagError(f"Imu payload of {len(data)} bytes is truncated")
+    if start + 8 * doubles > len(data):
+        raise BagError(f"{what} payload of {len(data)} bytes is truncated")
     return order, sec * 1_000_000_000 + nanosec, end, start
 
 
@@ -363,7 +374,7 @@ def decode_imu(data: bytes) -> ImuReading:
         BagError: on a short, truncated or malformed payload.
     """
     data = bytes(data)
-    order, stamp_ns, end, start = _imu_layout(data)
+    order, stamp_ns, end, start = _stamped_layout(data)
     values = struct.unpack_from(f"{order}{_IMU_DOUBLES}d", data, start)
     return ImuReading(stamp_ns, data[16:end - 1].decode("utf-8", errors="replace"),
                       tuple(values[25:28]), tuple(values[28:37]))
@@ -380,8 +391,38 @@ def decode_imu_sample(data: bytes) -> tuple[int, float, float, float]:
     Raises:
         BagError: on a short, truncated or malformed payload.
     """
-    order, stamp_ns, _, start = _imu_layout(data)
+    order, stamp_ns, _, start = _stamped_layout(data)
     x, y, z = struct.unpack_from(order + "3d", data, start + _ACCELERATION_OFFSET)
+    return stamp_ns, x, y, z
+
+
+def encode_wrench_stamped(stamp_ns: int, frame_id: str, force, torque=(0.0, 0.0, 0.0)
+                          ) -> bytes:
+    """CDR (little endian) of a geometry_msgs/msg/WrenchStamped.
+
+    Args:
+        stamp_ns: sample time [ns since the epoch].
+        frame_id: sensor frame.
+        force: (x, y, z) [N]; torque: (x, y, z) [N m].
+    """
+    out = _CdrWriter()
+    sec, nanosec = _stamp(stamp_ns)
+    out.int32(sec)
+    out.uint32(nanosec)
+    out.string(frame_id)
+    out.float64s((*(float(f) for f in force), *(float(t) for t in torque)))
+    return out.data()
+
+
+def decode_wrench_force(data: bytes) -> tuple[int, float, float, float]:
+    """(header stamp [ns], wrench.force x, y, z [N]) of a CDR
+    geometry_msgs/msg/WrenchStamped (either byte order).
+
+    Raises:
+        BagError: on a short, truncated or malformed payload.
+    """
+    order, stamp_ns, _, start = _stamped_layout(data, "WrenchStamped", 6)
+    x, y, z = struct.unpack_from(order + "3d", data, start)
     return stamp_ns, x, y, z
 
 

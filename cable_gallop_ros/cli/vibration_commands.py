@@ -85,6 +85,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           axis_map=axis_map_of(args.axis_map), window=args.window,
                           step=args.step, output_rate=args.output_rate,
                           speed_topic=args.speed_topic, direction_topic=args.direction_topic,
+                          load_cell_topic=args.load_cell_topic,
+                          load_cell_anchorage=args.load_cell_anchorage,
                           progress=progress_printer("identify"))
     if args.retuned_cable:
         retune(result, args.retuned_cable)
@@ -184,6 +186,11 @@ def add_parsers(sub) -> None:
                    help="rate the samples are decimated to [Hz] (default 2)")
     p.add_argument("--speed-topic", help="default: the topic ending in wind/speed")
     p.add_argument("--direction-topic", help="default: the topic ending in wind/direction")
+    p.add_argument("--load-cell-topic", help="the load cell's geometry_msgs/msg/WrenchStamped "
+                   "topic, compared with the vibration tension (default: /<stay>/force or the "
+                   "bag's only one)")
+    p.add_argument("--load-cell-anchorage", choices=("lower", "upper"), help="the anchorage "
+                   "the load cell reads (default: the bag's recipe, else lower)")
     p.add_argument("--retuned-cable", metavar="OUT.yaml", help="write the cable file of the "
                    "stay as measured (its tension) and report the V_cr shift")
     p.add_argument("--figures", metavar="DIR", help="write vibration_damping and "

@@ -18,6 +18,7 @@ from ..outputs import (
     FLEET_TOPIC,
     HEALTH_TOPICS,
     OUTPUT_TOPICS,
+    SENSOR_TOPICS,
     output_topic,
 )
 
@@ -31,7 +32,7 @@ FLOAT_TYPE = "std_msgs/msg/Float64"
 
 _HEALTH = re.compile("^(?:" + "|".join(
     re.escape(pattern).replace(re.escape("{label}"), "[A-Za-z0-9_]+")
-    for pattern in HEALTH_TOPICS) + ")$")
+    for pattern in SENSOR_TOPICS) + ")$")
 
 
 def level_word(code: float) -> str:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..archive_stats import ExceedanceAccumulator
 from ..bag import BagError
-from ..bag.encoding import IMU_TYPE, decode_imu_sample, decode_scalar
+from ..bag.encoding import decode_scalar
 from ..bag.reading import ReadReport, bag_size, bag_topics, find_wind_topics, read_bag
 from ..errors import UserError
 from ..files import FileInputError, OutputFile
@@ -30,6 +30,7 @@ from ..monitor import NS_PER_S, Level, WindMonitor
 from ..outputs import CSV_FIELDS, DIAGNOSTICS_TOPIC, output_topic
 from ..recording import PARAMETERS_METADATA
 from ..sensors.accelerometer import ACCELEROMETER
+from ..sensors.load_cell import LoadCell
 from ..session import MonitorSession
 from ..vector.monitor import BlockOutput
 from ..vibration.fleet import FleetHealth, StayHealth
@@ -86,18 +87,18 @@ def replay_bag(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = Rep
     summary = ReplaySummary(str(bag), speed_topic, direction_topic)
     health = (FleetHealth(setup.stays, setup.parameters) if setup.parameters is not None
               else None)
-    accelerometers = _accelerometer_topics(health, topics, _namespace(speed_topic), summary)
+    sensors = _sensor_topics(health, topics, _namespace(speed_topic), summary)
     summary.ignored_topics = {t: k for t, k in topics.items()
                               if t not in (speed_topic, direction_topic)
-                              and t not in accelerometers}
+                              and t not in sensors}
     summary.stays = {s.name: StaySummary() for s in setup.stays}
     clock_topics = {t for t, k in topics.items() if k == CLOCK_TYPE}
     if clock_topics:  # the same finding whichever engine replays the wind
         summary.losses += clock_jumps(bag, clock_topics)
-    engine = choose_engine(options.engine, topics, options.mcap_path, bool(accelerometers))
+    engine = choose_engine(options.engine, topics, options.mcap_path, bool(sensors))
     if engine == "vector":
         return _replay_vector(bag, summary, setup, options, topics, progress, exceedance)
-    return _replay_stream(bag, summary, setup, options, topics, health, accelerometers,
+    return _replay_stream(bag, summary, setup, options, topics, health, sensors,
                           progress, exceedance)
 
 
@@ -108,7 +109,7 @@ def _namespace(speed_topic: str) -> str:
 
 def _replay_stream(bag: Path, summary: ReplaySummary, setup: ReplaySetup,
                    options: ReplayOptions, topics: dict[str, str], health: FleetHealth | None,
-                   accelerometers: dict[str, StayHealth], progress,
+                   sensors: dict[str, StayHealth | LoadCell], progress,
                    exceedance: ExceedanceAccumulator | None) -> ReplaySummary:
     """:func:`replay_bag` with the streaming engine: the node's session, message by
     message."""
@@ -125,7 +126,7 @@ def _replay_stream(bag: Path, summary: ReplaySummary, setup: ReplaySetup,
     report = ReadReport()
     total = bag_size(bag)
     period_ns = int(round(naming.period * NS_PER_S))
-    wanted = {speed_topic, direction_topic, *accelerometers}
+    wanted = {speed_topic, direction_topic, *sensors}
     if topics.get(DIAGNOSTICS_TOPIC) == "diagnostic_msgs/msg/DiagnosticArray":
         wanted.add(DIAGNOSTICS_TOPIC)
     first_t = last_t = next_tick = None
@@ -166,15 +167,15 @@ def _replay_stream(bag: Path, summary: ReplaySummary, setup: ReplaySetup,
                     # after the first SILENCE_TICKS of a silence, jump to its end.
                     next_tick += (t - next_tick) // period_ns * period_ns
             last_t = t if last_t is None else max(last_t, t)  # the bag's end: its latest
-            entry = accelerometers.get(msg.topic)
+            entry = sensors.get(msg.topic)
             if entry is not None:
                 account(session.resolve(t))
                 try:
-                    sample = decode_imu_sample(msg.data)
+                    sample = entry.kind.decode(msg.data)
                 except BagError:
                     entry.malformed += 1
                     continue
-                if session.on_accel(entry, t, *sample) is not None:
+                if session.on_sensor(entry, t, sample) is not None:
                     outputs.announced[t] += 1  # its /diagnostics array, in the recording
                 continue
             messages += 1
@@ -319,24 +320,24 @@ def _replay_vector(bag: Path, summary: ReplaySummary, setup: ReplaySetup,
     return summary
 
 
-def _accelerometer_topics(health: FleetHealth | None, topics: dict[str, str],
-                          namespace: str, summary: ReplaySummary) -> dict[str, StayHealth]:
-    """Full topic -> accelerometer of every configured accelerometer the bag holds as Imu;
-    the others are named as losses (relative topics resolve under the namespace of the
-    wind topics, as the node's do under its own)."""
-    found: dict[str, StayHealth] = {}
-    for entry in health.sensors if health else ():
+def _sensor_topics(health: FleetHealth | None, topics: dict[str, str], namespace: str,
+                   summary: ReplaySummary) -> dict[str, StayHealth | LoadCell]:
+    """Full topic -> sensor of every configured sensor (every kind) the bag holds with its
+    kind's message type; the others are named as losses (relative topics resolve under
+    the namespace of the wind topics, as the node's do under its own)."""
+    found: dict[str, StayHealth | LoadCell] = {}
+    for entry in health.inputs if health else ():
         topic = entry.topic if entry.topic.startswith("/") else output_topic(namespace,
                                                                            entry.topic)
-        if topics.get(topic) == IMU_TYPE:
+        kind = entry.kind.message_type
+        if topics.get(topic) == kind:
             found[topic] = entry
         else:
             which = "" if entry.sensor == ACCELEROMETER.name else f" {entry.sensor}"
             summary.losses.append(
-                f"stay {entry.name}{which}: the bag has no {IMU_TYPE} topic {topic}"
+                f"stay {entry.name}{which}: the bag has no {kind} topic {topic}"
                 + (f" (it is {topics[topic]})" if topic in topics else ""))
     return found
-
 
 
 def clock_jumps(bag: str | Path, topics: set[str]) -> list[str]:

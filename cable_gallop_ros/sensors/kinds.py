@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from . import SensorKind
 from .accelerometer import ACCELEROMETER
+from .load_cell import LOAD_CELL
 
-KINDS: tuple[SensorKind, ...] = (ACCELEROMETER,)
+KINDS: tuple[SensorKind, ...] = (ACCELEROMETER, LOAD_CELL)
 #: The kinds by name.
 BY_NAME: dict[str, SensorKind] = {kind.name: kind for kind in KINDS}
 

@@ -30,6 +30,14 @@ from ..monitor import Level, LevelChange, StaySpec
 from ..outputs import AMPLITUDE, HEALTH_TOPICS
 from ..parameters import NodeParameters
 from ..sensors.accelerometer import ACCELEROMETER
+from ..sensors.load_cell import (
+    LOAD_CELL,
+    MEASURED_FORCE,
+    LoadCell,
+    LoadCellSettings,
+    anchorage_tension,
+    compare,
+)
 
 # The analysis needs scipy; a node without accelerometers starts without it (the
 # modules are imported where a stay has an accelerometer).
@@ -183,10 +191,17 @@ class StayHealth:
     dropped: int = 0
     sensor: str = ACCELEROMETER.name
 
+    kind = ACCELEROMETER
+
     @property
     def labels(self) -> tuple[str, ...]:
         """The modes of the stay's model."""
         return tuple(self.monitor.stay.labels)
+
+    def feed(self, sample: tuple[int, float, float, float]) -> WindowJob | None:
+        """One decoded sample (header stamp [ns], sensor axes [m/s^2]); the window it
+        completes, with its mean wind fixed now, else None."""
+        return self.monitor.cut(*sample)
 
     @property
     def key(self) -> str:
@@ -226,7 +241,9 @@ class CombinedWindow:
             none ("" when there is one).
         amplitude: {sensor: largest modal amplitude / b [-]}; the stay's is the largest.
         level, reason: the stay's vibration level: the worst sensor's response level,
-            raised to WARN by the pooled tension (:func:`response_level`).
+            raised to WARN by the pooled tension (:func:`response_level`) and by a load
+            cell that disagrees with it (:meth:`FleetHealth.apply`).
+        force: the stay's load cell averaged over the window [N] (nan: none, or withheld).
     """
 
     end_ns: int
@@ -239,6 +256,7 @@ class CombinedWindow:
     amplitude: dict[str, float]
     level: Level
     reason: str
+    force: float = math.nan
 
 
 def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
@@ -308,6 +326,7 @@ def combined_values(combined: CombinedWindow, labels: tuple[str, ...],
             out.append((pattern, math.nan if tension is None else tension.tension_change))
         else:
             out.append((pattern, max(combined.amplitude.values(), default=math.nan)))
+    out.append((MEASURED_FORCE, combined.force))
     if per_sensor:
         out.extend((f"{name}/{AMPLITUDE}", value) for name, value in combined.amplitude.items())
     return [(suffix, float(value)) for suffix, value in out if math.isfinite(value)]
@@ -323,6 +342,7 @@ class StayVibration:
         level, reason: the stay's vibration level (NOT_ASSESSED until the first window)
             and why; worst: the worst so far.
         last: the latest combination and the log time [ns] of the sample that cut it.
+        load_cell: the stay's load cell, or None.
     """
 
     name: str
@@ -332,6 +352,7 @@ class StayVibration:
     reason: str = "no window analysed yet"
     worst: Level = Level.NOT_ASSESSED
     last: tuple[CombinedWindow, int] | None = None
+    load_cell: LoadCell | None = None
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -347,6 +368,8 @@ class StayVibration:
         """Every health topic suffix of the stay (under ``<stay>/``)."""
         out = [pattern.format(label=label) for pattern in HEALTH_TOPICS
                for label in (self.labels if "{label}" in pattern else ("",))]
+        if self.load_cell is not None:
+            out.extend(LOAD_CELL.outputs)
         if len(self.sensors) > 1:
             out.extend(f"{s.sensor}/{AMPLITUDE}" for s in self.sensors)
         return out
@@ -357,7 +380,10 @@ class FleetHealth:
 
     Each accelerometer (``stays.<stay>.accelerometer.*``, ``accelerometer_2.*`` ...) has
     its own monitor (:attr:`sensors`, a :class:`StayHealth` each); each stay with one has a
-    :class:`StayVibration` (:attr:`stays`) that combines them.
+    :class:`StayVibration` (:attr:`stays`) that combines them, and its load cell
+    (``load_cell.*``), if any. :attr:`inputs` holds every sensor of every kind (each has
+    ``kind``, ``topic``, ``feed``, ``malformed`` and ``no_clock``): the node subscribes to
+    them and the replay reads them from a bag.
 
     Args:
         stays: the monitored stays (their models and orientations).
@@ -372,6 +398,7 @@ class FleetHealth:
     def __init__(self, stays: list[StaySpec], params: NodeParameters, log=None) -> None:
         self.stays: list[StayVibration] = []
         self.sensors: list[StayHealth] = []
+        self.inputs: list[StayHealth | LoadCell] = []
         self.wind = None
         models: dict[tuple[str, float], StayModel] = {}
         configured = []
@@ -387,12 +414,14 @@ class FleetHealth:
         from .health import StayHealthMonitor, WindHistory
 
         seen: dict[str, str] = {}
-        for stay, prefix, values, _ in configured:
+        load_cells = [(stay, LOAD_CELL.values(params.stays.get(stay.name, {})))
+                      for stay in stays]
+        for stay, prefix, values in [(s, p, v) for s, p, v, _ in configured] + [
+                (s, LOAD_CELL.prefix, v) for s, v in load_cells if v.get("topic")]:
             label = f"stays.{stay.name}.{prefix}topic"
             if values["topic"] in seen:
                 raise InputError(f"{label} = {values['topic']!r} is also "
-                                 f"{seen[values['topic']]}: each accelerometer needs its "
-                                 "own topic")
+                                 f"{seen[values['topic']]}: each sensor needs its own topic")
             seen[values["topic"]] = label
         #: One history of the anemometer's wind for every stay, as long as the longest
         #: window (plus a bin at each end).
@@ -409,7 +438,18 @@ class FleetHealth:
                 by_stay[stay.name] = StayVibration(stay.name, [], entry.tension_tolerance)
                 self.stays.append(by_stay[stay.name])
             by_stay[stay.name].sensors.append(entry)
-        self._stay_of = {entry.key: by_stay[entry.name] for entry in self.sensors}
+        self.inputs = list(self.sensors)
+        # A stay's load cell is read over its accelerometers' windows: kept for two of the
+        # longest (a window is averaged when its analysis is done, after it was cut).
+        for stay, values in load_cells:
+            if values.get("topic") and stay.name in by_stay:
+                vibration = by_stay[stay.name]
+                longest = max(s.monitor.settings.accumulator.window
+                              + s.monitor.settings.accumulator.step for s in vibration.sensors)
+                vibration.load_cell = LoadCell(stay.name, LoadCellSettings.from_values(values),
+                                               horizon=2.0 * longest)
+                self.inputs.append(vibration.load_cell)
+        self._stay_of = {entry.key: by_stay[entry.name] for entry in self.inputs}
 
     @staticmethod
     def _model(stay: StaySpec, models: dict, log) -> StayModel:
@@ -434,8 +474,8 @@ class FleetHealth:
     def __bool__(self) -> bool:
         return bool(self.stays)
 
-    def stay_of(self, entry: StayHealth) -> StayVibration:
-        """The stay an accelerometer belongs to."""
+    def stay_of(self, entry: StayHealth | LoadCell) -> StayVibration:
+        """The stay a sensor belongs to."""
         return self._stay_of[entry.key]
 
     def on_wind(self, t_ns: int, speed: float, direction_deg: float) -> None:
@@ -443,11 +483,10 @@ class FleetHealth:
         if self.wind is not None:
             self.wind.add(t_ns, speed, direction_deg)
 
-    def cut(self, entry: StayHealth, stamp_ns: int, ax: float, ay: float,
-            az: float) -> WindowJob | None:
-        """One accelerometer sample of ``entry`` (header stamp [ns], sensor axes [m/s^2]);
-        the window it completes, with its mean wind fixed now, else None."""
-        return entry.monitor.cut(stamp_ns, ax, ay, az)
+    def feed(self, entry: StayHealth | LoadCell, sample: tuple) -> WindowJob | None:
+        """One decoded sample of the sensor ``entry`` (its kind's decode); the window an
+        accelerometer sample completes, with its mean wind fixed now, else None."""
+        return entry.feed(sample)
 
     def analyse(self, entry: StayHealth, job: WindowJob) -> HealthResult:
         """Analyse a window (any thread; the jobs of one stay in the order they were cut)."""
@@ -471,6 +510,8 @@ class FleetHealth:
         current = [(s.sensor, s.last[0]) for s in stay.sensors if s.last is not None
                    and abs(s.last[0].window.end_ns - end_ns) <= half_step]
         combined = combine_windows(entry.monitor.stay, current, stay.tension_tolerance)
+        if stay.load_cell is not None:
+            combined = self._with_load_cell(stay.load_cell, result, combined)
         stay.last = (combined, t_ns)
         previous, stay.reason = stay.level, combined.reason
         if (stay.worst == Level.NOT_ASSESSED
@@ -481,6 +522,26 @@ class FleetHealth:
         stay.level = combined.level
         return stay, combined, LevelChange(t_ns, f"{stay.name}/{VIBRATION}", previous,
                                            combined.level, combined.reason)
+
+    @staticmethod
+    def _with_load_cell(load_cell: LoadCell, result: HealthResult, combined: CombinedWindow
+                        ) -> CombinedWindow:
+        """The stay's load cell over the window just analysed, compared with the combined
+        tension at its anchorage: its force on the combination, and WARN when they
+        disagree."""
+        window = load_cell.window_force(result.window.start_ns, result.window.end_ns)
+        comparison = None
+        if combined.tension is not None:
+            tension, sigma = anchorage_tension(combined.tension, load_cell.settings.anchorage)
+            comparison = compare(window, tension, sigma, load_cell.settings)
+        load_cell.last = (window, comparison)
+        level, reason = combined.level, combined.reason
+        if comparison is not None and not comparison.agree:
+            if level == Level.OK:
+                level, reason = Level.WARN, comparison.text()
+            else:
+                reason = f"{reason}; {comparison.text()}"
+        return dataclasses.replace(combined, force=window.force, level=level, reason=reason)
 
     def levels(self) -> dict[str, str]:
         """{stay: vibration level name} of the stays with an accelerometer."""
