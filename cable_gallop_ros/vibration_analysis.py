@@ -417,6 +417,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
         load_cell_topic: the load cell's WrenchStamped topic (default ``/<stay>/force`` or
             the only one; none in the bag: no comparison).
         load_cell_anchorage: "lower" or "upper" (default: the bag's recipe, else lower).
+            Its nominal rate is the recipe's, else the median rate of its stamps.
 
     Raises:
         BagError: unreadable bag, no or ambiguous Imu topic, unusable wind topics.
@@ -463,8 +464,12 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     if force_topic is not None:
         spec = bag.recipe.load_cell if bag.recipe is not None else None
         anchorage = load_cell_anchorage or (spec.anchorage if spec is not None else "lower")
+        stamps = bag.forces[force_topic][0]
+        rate = spec.rate if spec is not None else (sensor_rate(stamps) if len(stamps) > 1
+                                                   else 1.0)
         out.load_cell = load_cell_comparison(
-            bag, force_topic, LoadCellSettings(force_topic, anchorage=anchorage), out)
+            bag, force_topic, LoadCellSettings(force_topic, anchorage=anchorage, rate=rate),
+            out)
     return out
 
 
