@@ -265,13 +265,15 @@ def test_damper(work):
 
 
 def test_identify(work):
-    """With and without --retuned-cable (the first with --design-speed), and an
-    accelerometer-only bag's null wind."""
+    """With and without --retuned-cable (the first with --design-speed), an
+    accelerometer-only bag's null wind, and the load cell bag's comparison."""
     calm = cli_json("identify", BAGS / "vibration_calm.mcap", "--design-speed", "30", cwd=work)
     retuned = cli_json("identify", BAGS / "vibration_tension_loss.mcap", "--retuned-cable",
                        work / "measured.yaml", cwd=work)
+    load_cell = cli_json("identify", BAGS / "vibration_load_cell.mcap", cwd=work)
     assert calm["retuned_cable"] is None and retuned["retuned_cable"]["V_cr_shift"] < 0
-    check("`identify --json`", calm, retuned)
+    assert calm["load_cell"] is None and load_cell["load_cell"]["agree"] is True
+    check("`identify --json`", calm, retuned, load_cell)
 
 
 def test_replay_of_one_bag(work):
