@@ -11,7 +11,6 @@ from ..mechanics.angles import angle_from_degrees
 from ..model_file import load_model
 from ..replay.engines import replay_columns
 from ..replay.setup import ReplayOptions
-from ..vibration_analysis import report_identification
 from .bag_commands import (
     add_archive_options,
     add_replay_options,
@@ -122,6 +121,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         summary, rows = replay_columns(bag, setup, ReplayOptions(
             speed_topic=args.speed_topic, direction_topic=args.direction_topic),
             progress_printer("replay"))
+        # scipy.signal and the identification cost ~0.9 s to import: only for a report
+        from ..vibration_analysis import report_identification
+
         vibration = report_identification(bag, model, summary.ignored_topics, stay)
         text = plots.replay_report_html(model, summary, rows, stay, archive, vibration)
     else:

@@ -63,10 +63,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.fft import next_fast_len
-from scipy.signal import butter, sosfiltfilt, spectrogram
-from scipy.stats import t as student_t
 
+# scipy.signal and scipy.stats are imported where used: together about 0.6 s, which every
+# command-line process and node start would pay for nothing (doc/building.md).
 from ..errors import InputError
 
 
@@ -163,6 +162,8 @@ class ModeEstimate:
     @property
     def interval_factor(self) -> float:
         """Half-width of the 95 % interval in units of sigma (Student t, groups - 1 dof)."""
+        from scipy.stats import t as student_t
+
         return float(student_t.ppf(0.975, max(self.groups - 1, 1)))
 
     @property
@@ -222,6 +223,8 @@ def welch_segments(x: np.ndarray, rate: float, segment_duration: float,
         raise InputError(f"window of {len(x) / rate:.0f} s is shorter than one Welch segment "
                          f"({segment_duration:g} s)")
     data = np.asarray(x, float) if valid is None else np.where(valid, x, 0.0)
+    from scipy.signal import spectrogram
+
     freqs, centres, psd = spectrogram(data, fs=rate, window="hann", nperseg=nperseg,
                                       noverlap=nperseg // 2, detrend="linear",
                                       scaling="density", mode="psd")
@@ -289,6 +292,8 @@ def band_pass(x: np.ndarray, rate: float, centre: float, half_width: float) -> n
     """Zero-phase 4th-order Butterworth band-pass of ``x`` around ``centre`` [Hz]."""
     low, high = centre * (1.0 - half_width), centre * (1.0 + half_width)
     high = min(high, 0.499 * rate)
+    from scipy.signal import butter, sosfiltfilt
+
     sos = butter(4, [low, high], btype="bandpass", fs=rate, output="sos")
     return sosfiltfilt(sos, x - np.mean(x))
 
@@ -329,6 +334,8 @@ def correlation_sums(y: np.ndarray, valid: np.ndarray | None, lags: int, groups:
     ``y`` (channels, n) is zero where not valid. One FFT cross-correlation per block and
     channel pair (exact to rounding); blocks are contiguous, equal in length."""
     channels, n = y.shape
+    from scipy.fft import next_fast_len
+
     size = next_fast_len(n + lags + 1, real=True)
     mask = np.ones(n) if valid is None else np.asarray(valid, float)
     edges = (np.arange(groups + 1) * n) // groups

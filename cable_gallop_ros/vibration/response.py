@@ -39,7 +39,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import detrend
 
 from ..errors import InputError
 from .identify import band_pass, detrended, pieces
@@ -161,6 +160,8 @@ def response_statistics(local: np.ndarray, rate: float, stay: StayModel, positio
             piece); None: all valid.
     """
     if valid is None:
+        from scipy.signal import detrend  # imported here: see identify's imports
+
         x = detrend(np.asarray(local, dtype=float), axis=1, type="linear")
         parts = [x]
     else:

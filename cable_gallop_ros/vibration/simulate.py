@@ -65,7 +65,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..errors import InputError
 from ..mechanics.aero import horizontal_wind_local, nonlinear_force, wind_angles
@@ -253,6 +252,8 @@ class _WindField:
 
     def _ou(self, rng: np.random.Generator, count: int, width: int,
             state: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        from scipy.signal import lfilter  # imported here: see identify's imports
+
         shocks = rng.standard_normal((count, width))
         if state is None:  # stationary start: the first value is a plain draw
             first = shocks[:1]

@@ -17,9 +17,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BarycentricInterpolator
-from scipy.optimize import linear_sum_assignment
 
+# scipy.interpolate and scipy.optimize are imported where used (about 0.5 s at start-up of
+# every process otherwise; see identify's imports)
 from ..config import CableConfig
 from ..errors import InputError
 from ..mechanics.catenary import StaticConfiguration
@@ -121,6 +121,8 @@ class StayModel:
         the nodes at random otherwise, and the last bits of psi, and of every amplitude
         computed from it, would change from call to call (a node and its replay must
         agree bit for bit)."""
+        from scipy.interpolate import BarycentricInterpolator
+
         return BarycentricInterpolator(self.nodes, self.shape(label), rng=0)(
             np.asarray(s, float))
 
@@ -165,6 +167,8 @@ class StayModel:
         n = self.galerkin.size
         q = vectors[:n, upper]
         share = np.abs(q) ** 2 * np.diag(self.galerkin.mass)[:, None]
+        from scipy.optimize import linear_sum_assignment
+
         rows, cols = linear_sum_assignment(-share / share.sum(axis=0, keepdims=True))
         omega0 = self.reference_frequency
         freq, zeta = {}, {}

@@ -28,9 +28,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
-from scipy.stats import chi2 as chi2_distribution
 
+# scipy.optimize and scipy.stats are imported where used (see identify's imports)
 from ..config import CableConfig
 from ..errors import InputError
 from ..mechanics.catenary import StaticConfiguration, solve_static
@@ -96,6 +95,8 @@ def length_for_tension(config: CableConfig, tension: float, which: str = "mean")
             raise InputError(f"no cable length gives a {which} tension of {tension:g} N")
     if residual(low) < 0.0:
         raise InputError(f"{tension:g} N is beyond the taut limit of this chord")
+    from scipy.optimize import brentq
+
     return float(brentq(residual, low, high, xtol=1e-9, rtol=1e-14))
 
 
@@ -175,6 +176,8 @@ def estimate_tension(config: CableConfig, frequencies: dict[str, float],
 
     slack = design - chord
     low, high = chord + 0.2 * slack, chord + 3.0 * slack
+    from scipy.optimize import minimize_scalar
+
     fit = minimize_scalar(cost, bounds=(low, high), method="bounded",
                           options={"xatol": 1e-6 * slack})
     length = float(fit.x)
@@ -211,6 +214,8 @@ def inconsistency(estimate: TensionEstimate, probability: float = 0.999) -> str:
     dof = len(estimate.modes) - 1
     if dof < 1:
         return ""
+    from scipy.stats import chi2 as chi2_distribution  # here: see identify's imports
+
     limit = float(chi2_distribution.ppf(probability, dof))
     if estimate.chi2 <= limit:
         return ""
