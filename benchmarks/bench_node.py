@@ -121,7 +121,7 @@ def run_dashboard(record: str) -> None:
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    from cable_gallop_ros.outputs import FLEET_FIELDS, FLEET_TOPIC
+    from cable_gallop_ros.outputs import FLEET_DATA_OFFSET, FLEET_FIELDS, FLEET_TOPIC
 
     rclpy.init(args=sys.argv)
     node = rclpy.create_node("dashboard")
@@ -130,7 +130,7 @@ def run_dashboard(record: str) -> None:
 
     def on_fleet(data: bytes, info: dict) -> None:
         called = time.time_ns()
-        row = deserialize_message(data, Float64MultiArray).data
+        row = deserialize_message(data, Float64MultiArray).data[FLEET_DATA_OFFSET:]
         cycle = int(round((row[critical] - row[margin] - SPEED_BASE) / SPEED_STEP))
         out.write(f"{cycle} {info.get('source_timestamp') or 0} "
                   f"{info.get('received_timestamp') or 0} {called}\n")

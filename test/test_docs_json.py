@@ -306,7 +306,6 @@ def test_replay_of_an_archive(work):
     assert header == columns("`--stats-csv` columns:")
 
 
-@pytest.mark.live_ros
 def test_demo(work):
     """The demo on the first 12 s of the storm recipe, on a private ROS graph."""
     pytest.importorskip("rclpy")

@@ -545,7 +545,7 @@ def test_at_1000_hz_each_speed_is_paired_with_its_own_direction(ros_env, model_p
     (and a few the middleware delivers out of order)."""
     from std_msgs.msg import Float64MultiArray
 
-    from cable_gallop_ros.outputs import FLEET_FIELDS, FLEET_TOPIC
+    from cable_gallop_ros.outputs import FLEET_DATA_OFFSET, FLEET_FIELDS, FLEET_TOPIC
 
     node = Monitor(ros_env, tmp_path, "pairing", model_path, probe, window=0.0,
                    output_rate=0.0, max_input_rate=10000.0, input_queue_depth=1000)
@@ -570,7 +570,7 @@ def test_at_1000_hz_each_speed_is_paired_with_its_own_direction(ros_env, model_p
     beta_by_parity: dict[int, set[float]] = {0: set(), 1: set()}
     pairs = []
     for msg in fleet:
-        row = msg.data[:len(FLEET_FIELDS)]
+        row = msg.data[FLEET_DATA_OFFSET:FLEET_DATA_OFFSET + len(FLEET_FIELDS)]
         speed = row[column["critical_speed"]] - row[column["margin"]]
         k = round((speed - SPEED) / 1e-6)
         if 0 <= k < count:
