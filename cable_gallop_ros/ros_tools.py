@@ -361,8 +361,10 @@ def clock_qos():
 
 class _BagTimeline:
     """The bag time the playback has reached [ns]: from the first played message's log
-    time it runs at ``rate`` times the steady clock, and stands still while the playback
-    pauses (waiting for a subscriber). Read by the /clock thread, set by the player."""
+    time it runs at ``rate`` times the steady clock, never past the message the player is
+    about to publish (a late player holds the time there, so /clock never runs ahead of a
+    message and then back to its stamp), and stands still while the playback pauses
+    (waiting for a subscriber). Read by the /clock thread, set by the player."""
 
     def __init__(self, rate: float) -> None:
         self.rate = rate
@@ -370,11 +372,18 @@ class _BagTimeline:
         self.begin_ns: int | None = None  # bag time at wall_start
         self.wall_start = 0.0  # time.monotonic() [s]
         self._paused_at: float | None = None
+        self._next_ns: int | None = None  # the next message's log time
 
     def start(self, begin_ns: int) -> None:
         """A pass over the bag starts at bag time ``begin_ns``, now."""
         with self._lock:
             self.begin_ns, self.wall_start, self._paused_at = begin_ns, time.monotonic(), None
+            self._next_ns = begin_ns
+
+    def next_message(self, t_ns: int) -> None:
+        """The player waits for (then publishes) the message of log time ``t_ns``."""
+        with self._lock:
+            self._next_ns = t_ns
 
     def pause(self) -> None:
         with self._lock:
@@ -398,7 +407,8 @@ class _BagTimeline:
             if self.begin_ns is None:
                 return None
             wall = self._paused_at if self._paused_at is not None else time.monotonic()
-            return self.begin_ns + int((wall - self.wall_start) * self.rate * 1e9)
+            now = self.begin_ns + int((wall - self.wall_start) * self.rate * 1e9)
+            return now if self._next_ns is None else min(now, self._next_ns)
 
 
 def _publish_clock_steadily(publish, timeline: _BagTimeline, rate_hz: float,
@@ -538,6 +548,7 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
                 if started is None:
                     started = True
                     timeline.start(begin_ns)
+                timeline.next_message(msg.log_time)
                 gap = timeline.wall_time_of(msg.log_time) - time.monotonic()
                 if gap > LONG_GAP:  # a bag can hold a gap of days: say why nothing plays
                     say(f"# next message ({msg.topic}) in {gap:.3g} s of wall time "

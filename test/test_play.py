@@ -111,7 +111,9 @@ def test_clock_ticks_at_its_rate_with_the_clock_qos_independent_of_the_messages(
     stamps = [t for _, t in clocks]
     assert stamps == sorted(stamps) and T0 <= stamps[0] <= stamps[-1] <= T0 + 2_000_000_000
     message_times = {T0 + k * 100_000_000 for k in range(20)}
-    assert not message_times & set(stamps)  # the timer's, not the messages' times
+    # the timer's times, not the messages' (one may coincide where the timer waited for a
+    # late message: the clock never runs past a message before it is published)
+    assert len(message_times & set(stamps)) <= 3
     # 1.9 s of bag at 1x: about 76 ticks; the rate from their arrival times (a shared
     # machine: loose bounds, and best effort may drop one)
     arrivals = [a for a, _ in clocks]
@@ -134,6 +136,7 @@ def test_clock_topics_all_stamps_every_message_besides_the_timer(ros, bag):
     stamps = [t for _, t in clocks]
     message_times = {T0 + k * 100_000_000 for k in range(20)}
     assert message_times <= set(stamps)  # /clock with each message
+    assert stamps == sorted(stamps)  # never back: the timer never passes the next message
     # ... and the timer's ticks in between: 1.9 s of bag at 2x is ~0.95 s, ~38 ticks
     between = [c for c in stamps if c not in message_times]
     assert 20 <= len(between) <= 60, len(between)
