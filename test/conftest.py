@@ -27,8 +27,7 @@ SEED_AERO = REPO_ROOT / "config" / "aero" / "seed_2c.yaml"
 #: worker like any other, so two of them may run at once, one per worker: each module
 #: takes its own ROS domain and the workers draw from disjoint domains
 #: (``ros_helpers.domain_id``), and the waits are bounded by deadlines sized for a busy
-#: machine. (Until 2026-12 they all ran on one worker, one after another: that worker was
-#: the suite's critical path, about twice the other's time.)
+#: machine. (Until 2026-12 they all ran on one worker, one after another.)
 LIVE_ROS_FILES = frozenset({
     "test_dashboard_browser.py", "test_dependencies.py", "test_faults.py", "test_node.py",
     "test_play.py", "test_record_play.py", "test_vibration_imu.py",
