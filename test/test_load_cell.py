@@ -137,3 +137,22 @@ def test_live_node_publishes_the_force_and_the_comparison(bags, ros_env, tmp_pat
     assert difference == pytest.approx(window_force - vibration, abs=2.0)
     assert tension  # the vibration method's mean tension is published beside
     assert int(values["load cell accepted readings"]) > 0
+
+
+def test_the_replay_of_the_bundled_load_cell_bag_gives_identifys_window_force(tmp_path,
+                                                                               capsys):
+    """The offline replay (the node's session over the bag) averages the load cell over the
+    same 3 h window as identify: the same force to the last bit, beside the vibration path's
+    counters."""
+    from cable_gallop_ros import cli
+
+    bag = Path(__file__).resolve().parent.parent / "bags" / "vibration_load_cell.mcap"
+    params = rh.write_params(tmp_path / "p.yaml", stays={STAY: {
+        "cable_file": CABLE,
+        "accelerometer": {"topic": f"{STAY}/accel", "rate": 2.0, "output_rate": 2.0},
+        "load_cell": {"topic": f"{STAY}/force", "rate": 1.0}}})
+    assert cli.main(["replay", str(bag), "--params", str(params), "--json"]) == 0
+    health = json.loads(capsys.readouterr().out)["health"][STAY]
+    assert health["windows"] == 1 and health["input"]["accepted"] == 21601
+    expected = identify_bag(bag, None).load_cell.comparison.force
+    assert health["last"]["measured_force"].hex() == expected.hex()
