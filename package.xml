@@ -26,6 +26,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <!-- accelerometers: sensor_msgs/msg/Imu (the shipped vibration bags; play publishes them) -->
   <exec_depend>sensor_msgs</exec_depend>
+  <!-- load cells: geometry_msgs/msg/WrenchStamped (imported by its type name) -->
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

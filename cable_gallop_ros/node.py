@@ -40,7 +40,6 @@ from __future__ import annotations
 import difflib
 import functools
 import gc
-import importlib
 import math
 import sys
 import time
@@ -69,6 +68,7 @@ from .monitor import MonitorSettings, WindMonitor, stay_profiles
 from .node_publishing import NodeOutputs
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
 from .ros_process import ros_process
+from .ros_tools import message_class
 from .sensors.kinds import kind_of_key
 from .session import MonitorSession
 from .status import (
@@ -92,13 +92,6 @@ TRANSPORT_COUNTERS = (RECEIVED_SPEED, RECEIVED_DIRECTION, LOST_GAPS, LOST_REPORT
                       "incompatible QoS", WRONG_TYPE)
 # Parameters rclpy declares itself, or that are not ours to check.
 _FOREIGN_PARAMETERS = ("use_sim_time", "start_type_description_service")
-
-
-def message_class(type_name: str) -> type:
-    """The rclpy class of a message type named like "sensor_msgs/msg/Imu" (a sensor kind's
-    :attr:`sensors.SensorKind.message_type`)."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def _whole_numbers_as_reals(changed: list[RosParameter]) -> list[RosParameter]:

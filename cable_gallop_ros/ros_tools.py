@@ -411,17 +411,14 @@ class _BagTimeline:
             return now if self._next_ns is None else min(now, self._next_ns)
 
 
-def _publish_clock_steadily(publish, timeline: _BagTimeline, rate_hz: float,
-                            done: threading.Event) -> None:
-    """Publish the timeline's bag time every 1 / ``rate_hz`` s of wall time, on a fixed
-    schedule (ticks missed by a late wake-up are skipped, not sent in a burst), until
-    ``done``."""
+def _publish_clock_steadily(tick, rate_hz: float, done: threading.Event) -> None:
+    """Call ``tick()`` (publish the bag time now) every 1 / ``rate_hz`` s of wall time, on
+    a fixed schedule (ticks missed by a late wake-up are skipped, not sent in a burst),
+    until ``done``."""
     period = 1.0 / rate_hz
     next_tick = time.monotonic()
     while not done.wait(max(0.0, next_tick - time.monotonic())):
-        t_ns = timeline.now_ns()
-        if t_ns is not None:
-            publish(t_ns)
+        tick()
         next_tick += period
         now = time.monotonic()
         if next_tick < now:
@@ -509,13 +506,20 @@ def play_bag(path, rate: float = 1.0, loop: bool = False, start_offset: float = 
         with clock_lock:
             clock_pub.publish(_stamp(clock_msg, t_ns))
 
+    def clock_tick() -> None:
+        # the time is read under the lock the player publishes a message's stamp under:
+        # read before that stamp and published after it, it would go back
+        with clock_lock:
+            t_ns = timeline.now_ns()
+            if t_ns is not None:
+                clock_pub.publish(_stamp(clock_msg, t_ns))
+
     timeline = _BagTimeline(rate)
     clock_done = threading.Event()
     clock_thread = None
     if clock_rate:
         clock_thread = threading.Thread(
-            target=_publish_clock_steadily, args=(publish_clock, timeline, clock_rate,
-                                                  clock_done),
+            target=_publish_clock_steadily, args=(clock_tick, clock_rate, clock_done),
             name="play-clock", daemon=True)
         clock_thread.start()
     published = loops = 0

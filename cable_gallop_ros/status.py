@@ -167,7 +167,7 @@ def anemometer_status(monitor: WindMonitor, now_ns: int, node_label: str,
     return out.status(status_name(node_label, ANEMOMETER), hardware_id)
 
 
-def vibration_status(stay: StayVibration, node_label: str, now_ns: int = 0) -> Status:
+def vibration_status(stay: StayVibration, node_label: str, now_ns: int) -> Status:
     """The status ``"<node>: <stay> vibration"`` of one stay's accelerometers: the stay's
     level (the latest combination of its accelerometers' windows: modal amplitude against
     the limit, tension against the design), what each accelerometer's latest window

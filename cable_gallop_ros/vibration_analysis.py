@@ -453,6 +453,8 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     if window > record + 1e-9:
         raise InputError(f"window {window:g} s is longer than the record ({record:g} s)")
     model = StayModel.build(config, modes)
+    # before the analysis (minutes on a long record): a wrong or ambiguous topic fails now
+    force_topic = choose_force_topic(bag, model.config.name, load_cell_topic)
     wind_topics = _wind_topics(bag, speed_topic, direction_topic)
     monitor = StayHealthMonitor(model, settings, WindHistory(record + settings.accumulator.step))
     results = _stream(monitor, stamps, readings, bag, wind_topics, progress)
@@ -460,7 +462,6 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     if not results:
         out.reason = no_window_reason(monitor.stats, settings.accumulator,
                                       monitor.accumulator.run, int(stamps[0]))
-    force_topic = choose_force_topic(bag, model.config.name, load_cell_topic)
     if force_topic is not None:
         spec = bag.recipe.load_cell if bag.recipe is not None else None
         anchorage = load_cell_anchorage or (spec.anchorage if spec is not None else "lower")

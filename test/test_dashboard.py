@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import subprocess
 import sys
 import threading
@@ -168,6 +169,12 @@ def test_a_fleet_message_with_its_sample_time_is_plotted_at_that_time():
     assert decoded.leading.tolist() == [sec, nanosec] and decoded.data.size == WIDTH
     state.on_fleet(fleet_time(decoded, 10**18), decoded)  # received much later
     assert fleet_time(fleet(("a",), rows_of(1, 3.0, 0)), 7) == 7  # no time in it
+    for sec, nanosec in ((math.nan, 0.0), (math.inf, 0.0), (1.5, 0.0), (1.0, 1e9),
+                         (-1.0, 0.0), (1e300, 0.0)):  # not a time: another publisher's
+        other = decode_fleet(encode_float64_multi_array(
+            fleet_layout(("a",)), [sec, nanosec, *rows_of(1, 3.0, 0).ravel()],
+            data_offset=FLEET_DATA_OFFSET))
+        assert fleet_time(other, 7) == 7, (sec, nanosec)
     message, _ = state.message()
     assert message["history"]["a"]["t"] == [round(sample_ns / 1e9, 3)]
     assert message["stays"][0]["margin"] == 3.0

@@ -45,6 +45,8 @@ IMPORTS = {
     "diagnostic_msgs": ("diagnostic_msgs", "ros-jazzy-common-interfaces"),
     # the accelerometers' sensor_msgs/msg/Imu (the tests check its CDR against rclpy's)
     "sensor_msgs": ("sensor_msgs", "ros-jazzy-common-interfaces"),
+    # the load cells' geometry_msgs/msg/WrenchStamped
+    "geometry_msgs": ("geometry_msgs", "ros-jazzy-common-interfaces"),
     # dependencies of the rclpy wheel
     "rosgraph_msgs": ("rosgraph_msgs", "ros-jazzy-rclpy"),
     "builtin_interfaces": ("builtin_interfaces", "ros-jazzy-rclpy"),
@@ -135,8 +137,16 @@ def sources(*patterns: str) -> list[Path]:
                   if "__pycache__" not in p.parts)
 
 
+def by_type_name() -> set[str]:
+    """The message packages the node imports by a sensor kind's type name (no import
+    statement names them)."""
+    from cable_gallop_ros.sensors.kinds import KINDS
+
+    return {kind.message_type.split("/")[0] for kind in KINDS}
+
+
 def test_every_import_has_a_key_and_a_pip_name():
-    used = set()
+    used = by_type_name()
     for path in sources(f"{PACKAGE}/**/*.py", "launch/*.py", "test/*.py", "benchmarks/*.py",
                         "setup.py"):
         used |= imported_names(path)
@@ -208,7 +218,7 @@ def test_setup_py_imports_are_build_dependencies():
 
 
 def test_every_declared_key_is_used():
-    used = set()
+    used = {IMPORTS[n][0] for n in by_type_name()}
     for path in sources(f"{PACKAGE}/**/*.py", "launch/*.py", "test/*.py", "setup.py"):
         used |= {IMPORTS[n][0] for n in imported_names(path) if n in IMPORTS}
     declared = set().union(*package_xml().values())

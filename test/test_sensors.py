@@ -181,3 +181,13 @@ def test_a_load_cell_needs_the_stays_accelerometer_and_its_own_topic():
     values |= {"accelerometer.topic": "force", "accelerometer.rate": 2.0}
     (found,) = parameters.stay_problems("s", values)
     assert "is also stays.s.accelerometer.topic: each load cell needs its own topic" in found
+
+
+def test_a_load_cell_stale_between_two_readings_is_refused():
+    values = parameters.stay_defaults() | {"load_cell.topic": "force",
+                                           "accelerometer.topic": "accel",
+                                           "load_cell.rate": 0.1, "load_cell.stale_timeout": 5.0}
+    (found,) = parameters.stay_problems("s", values)
+    assert found == ("stays.s.load_cell.stale_timeout = 5.0 s must exceed the 10 s between "
+                     "readings at stays.s.load_cell.rate = 0.1 Hz")
+    assert parameters.stay_problems("s", values | {"load_cell.stale_timeout": 30.0}) == []

@@ -32,10 +32,14 @@ ANEMOMETER = "anemometer"
 
 def fleet_time(message: FleetMessage, received_ns: int) -> int:
     """The sample time [ns] of a fleet message: the one it carries ahead of its table
-    (:data:`outputs.FLEET_TIME`, the node's messages), else ``received_ns``."""
+    (:data:`outputs.FLEET_TIME`, the node's messages: whole seconds >= 0 and nanoseconds
+    in [0, 1e9)), else ``received_ns``."""
     if message.leading.size == len(FLEET_TIME):
-        return fleet_time_ns(message.leading)
-    return received_ns
+        sec, nanosec = (float(x) for x in message.leading)
+        if (math.isfinite(sec) and 0.0 <= sec < 2.0**62 / 1e9 and 0.0 <= nanosec < 1e9
+                and sec.is_integer() and nanosec.is_integer()):
+            return fleet_time_ns(message.leading)
+    return received_ns  # no time, or not one (another publisher's message)
 
 
 @dataclass(frozen=True)

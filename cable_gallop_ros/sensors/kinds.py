@@ -13,7 +13,6 @@ from .load_cell import LOAD_CELL
 
 KINDS: tuple[SensorKind, ...] = (ACCELEROMETER, LOAD_CELL)
 #: The kinds by name.
-BY_NAME: dict[str, SensorKind] = {kind.name: kind for kind in KINDS}
 
 
 def kind_of_key(key: str) -> SensorKind | None:

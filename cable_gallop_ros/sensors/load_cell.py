@@ -75,7 +75,13 @@ SCHEMA: tuple[Parameter, ...] = (
 
 
 def problems(label: str, values: dict) -> list[str]:
-    """The problems of one load cell's values together: none beyond each entry's own."""
+    """The problems of one load cell's values together (``label``:
+    ``stays.<stay>.<prefix>``): a stale_timeout no longer than the time between two
+    readings at its rate would make it stale between every pair of readings."""
+    if values["stale_timeout"] * values["rate"] <= 1.0:
+        return [f"{label}stale_timeout = {values['stale_timeout']!r} s must exceed the "
+                f"{1.0 / values['rate']:g} s between readings at {label}rate = "
+                f"{values['rate']!r} Hz"]
     return []
 
 

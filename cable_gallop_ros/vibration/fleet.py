@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from ..errors import InputError, UserError
@@ -33,6 +33,7 @@ from ..sensors.accelerometer import ACCELEROMETER
 from ..sensors.load_cell import (
     LOAD_CELL,
     MEASURED_FORCE,
+    ForceWindow,
     LoadCell,
     LoadCellSettings,
     anchorage_tension,
@@ -353,6 +354,11 @@ class StayVibration:
     worst: Level = Level.NOT_ASSESSED
     last: tuple[CombinedWindow, int] | None = None
     load_cell: LoadCell | None = None
+    #: the load cell's force over each accelerometer window cut and not yet applied, by
+    #: (sensor key, window end [ns]): averaged when the window is cut, so that the node
+    #: (which applies after its worker's analysis) and a replay (at once) average the
+    #: same readings
+    load_cell_windows: dict = field(default_factory=dict)
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -485,8 +491,15 @@ class FleetHealth:
 
     def feed(self, entry: StayHealth | LoadCell, sample: tuple) -> WindowJob | None:
         """One decoded sample of the sensor ``entry`` (its kind's decode); the window an
-        accelerometer sample completes, with its mean wind fixed now, else None."""
-        return entry.feed(sample)
+        accelerometer sample completes, with its mean wind fixed now (and the stay's load
+        cell averaged over it now), else None."""
+        job = entry.feed(sample)
+        if job is not None:
+            stay = self.stay_of(entry)
+            if stay.load_cell is not None:
+                stay.load_cell_windows[(entry.key, job.window.end_ns)] = (
+                    stay.load_cell.window_force(job.window.start_ns, job.window.end_ns))
+        return job
 
     def analyse(self, entry: StayHealth, job: WindowJob) -> HealthResult:
         """Analyse a window (any thread; the jobs of one stay in the order they were cut)."""
@@ -511,7 +524,12 @@ class FleetHealth:
                    and abs(s.last[0].window.end_ns - end_ns) <= half_step]
         combined = combine_windows(entry.monitor.stay, current, stay.tension_tolerance)
         if stay.load_cell is not None:
-            combined = self._with_load_cell(stay.load_cell, result, combined)
+            window = stay.load_cell_windows.pop((entry.key, end_ns), None)
+            for key in [k for k in stay.load_cell_windows if k[0] == entry.key and k[1] < end_ns]:
+                del stay.load_cell_windows[key]  # windows the worker dropped unanalysed
+            if window is None:  # a window fed without feed() (tests of apply alone)
+                window = stay.load_cell.window_force(result.window.start_ns, end_ns)
+            combined = self._with_load_cell(stay.load_cell, window, combined)
         stay.last = (combined, t_ns)
         previous, stay.reason = stay.level, combined.reason
         if (stay.worst == Level.NOT_ASSESSED
@@ -524,12 +542,11 @@ class FleetHealth:
                                            combined.level, combined.reason)
 
     @staticmethod
-    def _with_load_cell(load_cell: LoadCell, result: HealthResult, combined: CombinedWindow
+    def _with_load_cell(load_cell: LoadCell, window: ForceWindow, combined: CombinedWindow
                         ) -> CombinedWindow:
-        """The stay's load cell over the window just analysed, compared with the combined
-        tension at its anchorage: its force on the combination, and WARN when they
-        disagree."""
-        window = load_cell.window_force(result.window.start_ns, result.window.end_ns)
+        """The stay's load cell over the window just analysed (``window``, averaged when it
+        was cut), compared with the combined tension at its anchorage: its force on the
+        combination, and WARN when they disagree."""
         comparison = None
         if combined.tension is not None:
             tension, sigma = anchorage_tension(combined.tension, load_cell.settings.anchorage)
