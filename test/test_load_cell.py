@@ -96,7 +96,11 @@ def test_live_node_publishes_the_force_and_the_comparison(bags, ros_env, tmp_pat
         "cable_file": CABLE,
         "accelerometer": {"topic": f"{STAY}/accel", "rate": 2.0, "output_rate": 2.0,
                           "window": 600.0, "step": 300.0},
-        "load_cell": {"topic": f"{STAY}/force", "rate": 1.0}}})
+        "load_cell": {"topic": f"{STAY}/force", "rate": 1.0}}},
+        # played at 100x the accelerometer sends 200 samples a second: a stall of a busy
+        # machine longer than the default 50-deep queue would drop samples, and a gap
+        # restarts the window (as in test_vibration_node)
+        input_queue_depth=2000)
     node = rh.NodeProcess(rh.node_command(params, ns, {}, ("-p", "use_sim_time:=true")),
                           ros_env, tmp_path, "load_cell")
     probe = rh.Probe("probe_load_cell")
@@ -117,8 +121,8 @@ def test_live_node_publishes_the_force_and_the_comparison(bags, ros_env, tmp_pat
     try:
         assert probe.spin_until(lambda: bool(alerts), rh.STARTUP_TIMEOUT), node.output()
         rh.play_under_sim_time(probe, bags["healthy"], remap,
-                               lambda: len(force) >= 2 and bool(compared()), rate=200.0,
-                               clock_rate=400.0)
+                               lambda: len(force) >= 2 and bool(compared()), rate=100.0,
+                               clock_rate=200.0)
     finally:
         probe.close()
         rc, _ = node.stop(timeout=rh.HEALTH_STOP_TIMEOUT)
