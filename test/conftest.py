@@ -23,23 +23,23 @@ SEED_CABLE = REPO_ROOT / "config" / "cables" / "seed_2c.yaml"
 SEED_AERO = REPO_ROOT / "config" / "aero" / "seed_2c.yaml"
 
 #: Files whose tests start ROS nodes and processes on deadlines (start-up, discovery,
-#: rates), all in the full suite only (``slow``). Under pytest-xdist each file runs on one
-#: worker like any other, so two of them may run at once, one per worker: each module
-#: takes its own ROS domain and the workers draw from disjoint domains
-#: (``ros_helpers.domain_id``), and the waits are bounded by deadlines sized for a busy
-#: machine. (Until 2026-12 they all ran on one worker, one after another.)
+#: rates): under pytest-xdist they all run on one worker, one after another as without it,
+#: so that two live graphs never compete for the two cores (run side by side on a loaded
+#: machine, start-ups missed their 10 s). test_docs_commands marks its pages that do.
 LIVE_ROS_FILES = frozenset({
     "test_dashboard_browser.py", "test_dependencies.py", "test_faults.py", "test_node.py",
     "test_play.py", "test_record_play.py", "test_vibration_imu.py",
     "test_vibration_node.py", "test_vibration_sensors.py", "test_load_cell.py",
 })
+#: Files of mostly offline tests with a few live ones: those (the tests that use the
+#: ``ros_env`` fixture or are marked ``live_ros``) join the live group, the rest run beside it.
+PARTLY_LIVE_FILES = frozenset({"test_docs_json.py", "test_replay.py"})
+LIVE_ROS_GROUP = "live_ros"
 #: The files of the full suite only: live nodes, the commands of the pages, the site's build,
 #: and the files of many command-line processes (seconds each), bags and long records. Every
 #: test of these is marked ``slow``; ``python -m pytest -m "not slow"`` is the quick tier
 #: (doc/building.md): the numerics, the monitor, configuration and model files in-process.
-SLOW_FILES = LIVE_ROS_FILES | frozenset({
-    # mostly offline, with a few live tests each
-    "test_docs_json.py", "test_replay.py",
+SLOW_FILES = LIVE_ROS_FILES | PARTLY_LIVE_FILES | frozenset({
     "test_docs_commands.py", "test_docs.py", "test_dashboard.py", "test_dashboard_foxglove.py",
     "test_archive.py", "test_bag.py", "test_cli.py", "test_faults_catalogue.py",
     "test_plots.py", "test_properties_bag.py", "test_vector_replay.py",
@@ -59,17 +59,23 @@ SPREAD_FILES = frozenset({"test_docs_commands.py"})
 SHARED_GROUPS = {"test_nonlinear.py": "nonlinear", "test_postcritical.py": "nonlinear"}
 _here = Path(__file__).resolve().parent
 assert all((_here / name).is_file() for name in SLOW_FILES | SPREAD_FILES)
+assert not PARTLY_LIVE_FILES & LIVE_ROS_FILES
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests of SLOW_FILES ``slow``; keep each file (but SPREAD_FILES) on one
-    xdist worker, its module fixtures built once (``--dist loadgroup``, the README's test
+    """Mark the tests of SLOW_FILES ``slow``; keep each other file on one xdist worker,
+    and every live-ROS test on the same one (``--dist loadgroup``, the README's test
     command)."""
     for item in items:
         name = item.path.name
         if name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
-        if name not in SPREAD_FILES:
+        live = name in LIVE_ROS_FILES or (name in PARTLY_LIVE_FILES and (
+            "ros_env" in getattr(item, "fixturenames", ())
+            or item.get_closest_marker("live_ros") is not None))
+        if live:
+            item.add_marker(pytest.mark.xdist_group(LIVE_ROS_GROUP))
+        elif name not in SPREAD_FILES:
             item.add_marker(pytest.mark.xdist_group(SHARED_GROUPS.get(name, name)))
 
 

@@ -349,12 +349,15 @@ def test_the_markers_are_listed_on_the_building_page():
     assert rows == marked
 
 
-#: Pages whose commands start nodes (the demo, the walkthrough, the node benchmarks).
+#: Pages whose commands start nodes (the demo, the walkthrough, the node benchmarks): they
+#: run on conftest's live-ROS xdist worker, one live graph at a time.
 NODE_PAGES = ("README.md", "cli.md", "install.md", "performance.md", "vibration.md",
               "dashboard.md")
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if blocks(p)], ids=lambda p: p.name)
+@pytest.mark.parametrize("page", [
+    pytest.param(p, marks=[pytest.mark.xdist_group("live_ros")] if p.name in NODE_PAGES
+                 else []) for p in PAGES if blocks(p)], ids=lambda p: p.name)
 def test_the_commands_of_the_page_run(page, tmp_path):
     found = blocks(page)
     if page.name == "building.md":

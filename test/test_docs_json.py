@@ -306,6 +306,7 @@ def test_replay_of_an_archive(work):
     assert header == columns("`--stats-csv` columns:")
 
 
+@pytest.mark.live_ros
 def test_demo(work):
     """The demo on the first 12 s of the storm recipe, on a private ROS graph."""
     pytest.importorskip("rclpy")
