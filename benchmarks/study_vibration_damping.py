@@ -4,7 +4,7 @@ Run:  python benchmarks/study_vibration_damping.py [--records N] [--hours H] [--
       [--cases ZETA:FACTOR,...]
 
 For each case (structural damping ratio ZETA of every mode, mean tension scaled by FACTOR)
-it simulates N records of H hours of the calm recipe (5 m/s from 47 deg) at 2 Hz, each after
+it simulates N records of H hours of the calm recipe (2 m/s from 47 deg) at 2 Hz, each after
 S seconds of spin-up, with seeds 100 (case 1) ... 109, 200 ... 209 and so on, identifies each
 record as one window (``analyse_window``, the code path of ``cable-gallop identify``) and
 prints, per mode, the truth (the linear model's modal damping at the recipe's wind), how many
@@ -39,6 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 SEED = REPO / "config" / "cables" / "seed_2c.yaml"
 CASES = ((0.003, 1.0), (0.003, 0.93), (0.01, 1.0), (0.01, 0.93))
 HOUR = 3600.0  # s
+CALM = VIBRATION_PRESETS["calm"].wind
 
 
 @dataclass
@@ -148,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     cases = [tuple(float(v) for v in c.split(":")) for c in args.cases.split(",")]
     print(f"# {args.records} records of {args.hours:g} h per case, spin-up {args.spin_up:g} s, "
-          "calm recipe (5 m/s from 47 deg)")
+          f"calm recipe ({CALM.speed_start:g} m/s from {CALM.direction_start:g} deg)")
     print("| case | mode | truth ζ [%] | identified | median [%] (bias) | 1σ coverage |")
     print("|---|---|---|---|---|---|")
     summaries = []

@@ -66,10 +66,15 @@ def studied(design):
 def test_median_damping_is_within_20_percent_and_sigma_covers_about_68_percent(studied,
                                                                                 case):
     """Over 10 independent 3 h records per case, every mode: the median identified
-    damping within +/-20 % of the truth, every mode identified in at least 9, and the
-    stated sigma covering the truth in 40-95 % of them (about 68 % expected; 10 records
-    give that fraction to about +/-15 %); no negative estimate. Random decrement, used
-    before, read 0.30 % at 0.12-0.28 % in medians on the simulator's records."""
+    damping within +/-20 % of the truth, every mode identified in at least 9, the
+    stated sigma covering the truth in at least 40 % of them for every mode (a sigma too
+    small is the dangerous side) and in 50-85 % of them pooled over the modes (about 68 %
+    expected; 10 records give one mode's fraction to about +/-15 %, the pooled one to
+    about +/-8 %); no negative estimate. The members of the resonant pair, taken from
+    their own direction's model, state a conservative sigma (30 other records of each case,
+    benchmarks/study_synthetic_coverage.py: w2 covered in 0.77 and 0.81 of them), so one may
+    cover all 10. Random decrement, used before, read 0.30 % at 0.12-0.28 % in medians on
+    the simulator's records."""
     zeta, _ = case
     truth, found = studied[case]
     coverage = {}
@@ -81,7 +86,7 @@ def test_median_damping_is_within_20_percent_and_sigma_covers_about_68_percent(s
         assert abs(np.median(values) / zeta - 1.0) <= 0.2, (label, values)
         assert np.all(values > 0.0), (label, values)
         coverage[label] = float(np.mean(np.abs(values - zeta) <= sigmas))
-        assert 0.4 <= coverage[label] <= 0.95, (label, coverage)
+        assert coverage[label] >= 0.4, (label, coverage)
     pooled = np.mean(list(coverage.values()))
     assert 0.5 <= pooled <= 0.85, coverage
 

@@ -42,6 +42,17 @@ away in frequency is a pole of its own, with
 a different shape, where a random-decrement fit on a band-passed signal saw a beat (that
 estimator, used before, read the damping of a 0.30 % stay low: see doc/vibration-method.md).
 
+The members of a resonant pair take their poles from the model of their own direction
+alone (v1 from a2's correlations, w2 from a3's; the same sums, the other direction left
+out). At 1 % damping their half-power bands (2 zeta f, about 0.0045 Hz) overlap their
+spacing (0.002 Hz) twice over; the model of both directions then often splits them into
+poles of mixed shape or leaves them unstable at most orders, and the median over 10 records
+of w2's damping fell 23 % low. Each direction carries one member strongly and the other
+weakly (the aerodynamic coupling mixes them by about a fifth in amplitude), so its own
+model holds one dominant pole in the member's half of the band (doc/vibration-method.md).
+Where its own direction's model holds no stable pole there in three orders (the partner's
+share of that direction strong), the model of both directions decides, as for the others.
+
 Uncertainty. Delete-one-group jackknife: the window is split into ``groups`` contiguous
 time blocks; the correlations of every block are summed separately (sample pairs that
 start in it), the identification repeated on the correlations without each block in
@@ -507,10 +518,21 @@ def identify_modes(in_plane: np.ndarray, out_of_plane: np.ndarray, rate: float,
                 for label, f in found.items()}
     groups = settings.groups
     sums, counts = correlation_sums(y, valid, 2 * rows, groups)
-    total_s, total_n = sums.sum(axis=0), counts.sum(axis=0)
-    poles = ssi_cov(total_s / total_n[:, None, None], rows, rate, settings)
-    partial = [ssi_cov((total_s - sums[g]) / (total_n - counts[g])[:, None, None], rows,
-                       rate, settings) for g in range(groups)]
+
+    def diagrams(channels: slice) -> tuple[Poles, list[Poles]]:
+        # the whole window's stable poles and those without each jackknife group
+        s, total_n = sums[:, :, channels, channels], counts.sum(axis=0)
+        total_s = s.sum(axis=0)
+        return (ssi_cov(total_s / total_n[:, None, None], rows, rate, settings),
+                [ssi_cov((total_s - s[g]) / (total_n - counts[g])[:, None, None], rows, rate,
+                         settings) for g in range(groups)])
+
+    # A member of a resonant pair takes the model of its own direction alone (see the
+    # module doc); every other mode the model of both directions.
+    models = {"both": diagrams(slice(0, 2))}
+    for family, channel in (("v", 0), ("w", 1)):
+        if any(partners[label] for label in expected if label[0] == family):
+            models[family] = diagrams(slice(channel, channel + 1))
     duration = (n if valid is None else int(np.count_nonzero(valid))) / rate
 
     out = {}
@@ -526,7 +548,11 @@ def identify_modes(in_plane: np.ndarray, out_of_plane: np.ndarray, rate: float,
                                       prominence, resolution, reason=why)
             continue
         tolerance = settings.pole_tolerance * resolution
+        poles, partial = models[label[0] if partners[label] else "both"]
         frequency, zeta, orders = pick(poles, peak, band, tolerance)
+        if orders < 3 and partners[label]:  # its own direction holds no stable pole there
+            poles, partial = models["both"]
+            frequency, zeta, orders = pick(poles, peak, band, tolerance)
         if orders < 3:
             out[label] = ModeEstimate(label, False, math.nan, math.nan, math.nan, math.nan,
                                       prominence, resolution, orders, reason=(
@@ -534,7 +560,10 @@ def identify_modes(in_plane: np.ndarray, out_of_plane: np.ndarray, rate: float,
                                           f"{peak:.5f} Hz (in {orders} of the model orders; "
                                           "3 needed)"))
             continue
-        parts = np.array([pick(p, frequency, band, tolerance)[:2] for p in partial])
+        # a partial model is held to the whole window's rule: a pole stable in three orders
+        parts = np.array([(f, z) if n >= 3 else (math.nan, math.nan)
+                          for f, z, n in (pick(p, frequency, band, tolerance)
+                                          for p in partial)])
         f_sigma = _jackknife(frequency, parts[:, 0])
         z_sigma = _jackknife(zeta, parts[:, 1])
         # no estimator beats an efficient one (see the module doc)
