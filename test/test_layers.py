@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # the package itself (its __version__), the one base error, files, package data, the
     # bag errors and the CDR of the messages (no MCAP, no ROS: the sensor kinds decode with it)
-    ("base", ["", "errors", "files", "package_data", "bag", "bag.encoding"]),
+    ("base", ["", "errors", "files", "package_data", "bag", "bag.yaml_out", "bag.encoding"]),
     # pure numerics: the stay's mechanics and aerodynamics, the synthetic wind
     ("numerics", [
         "mechanics", "mechanics.angles", "mechanics.wind_profile", "mechanics.catenary",
@@ -55,7 +55,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # statuses, the session (what is published, and when), the stays
     ("session", ["status", "session", "stays"]),
     # bags (MCAP without ROS), the one recorder, the synthetic bags
-    ("bags", ["bag.writing", "bag.reading", "bag.arrays",
+    ("bags", ["bag.writing", "bag.rosbag2", "bag.qos_overrides", "bag.reading", "bag.arrays",
               "bag.recovery", "interfaces", "recording", "wind_bags", "vibration_bags"]),
     # offline over bags: replay, archives, identification, figures
     ("offline", ["archive_stats", "replay", "replay.setup", "replay.results",
@@ -69,8 +69,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
                    "dashboard.foxglove_live", "dashboard.foxglove_layout"]),
     # ROS shells: the node, then the dashboard's ROS feed and the dashboard started (ROS
     # or a bag)
-    ("ros", ["ros_process", "ros_tools", "node_publishing", "node", "dashboard.ros_feed",
-             "dashboard.app"]),
+    ("ros", ["ros_process", "ros_tools", "recorder", "node_publishing", "node",
+             "dashboard.ros_feed", "dashboard.app"]),
     # the command line
     ("cli", ["cli.common", "cli.model_commands", "cli.postcritical_commands",
              "cli.bag_commands", "cli.figure_commands", "cli.vibration_commands",

@@ -16,10 +16,9 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-import yaml
 
 from ..files import FileInputError, load_yaml
-from . import BagError
+from . import BagError, yaml_out
 
 _SEPARATOR = "=" * 80 + "\n"
 _TIME = "int32 sec\nuint32 nanosec\n"
@@ -65,29 +64,69 @@ MESSAGE_DEFINITIONS["geometry_msgs/msg/WrenchStamped"] = (
 IMU_TYPE = "sensor_msgs/msg/Imu"
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 
-# rmw's "infinite" duration as rosbag2 writes it in offered_qos_profiles.
-INFINITE_DURATION = {"sec": 2147483647, "nsec": 4294967295}
+# rmw's "infinite" duration (RMW_DURATION_INFINITE, INT64_MAX ns) as Jazzy's rosbag2
+# writes it in offered_qos_profiles; Foxy-era bags hold Fast DDS's {2147483647, 4294967295}.
+INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
+
+# rmw's policy enum values and the names rosbag2 metadata version 9 writes for them
+# (rmw_qos_*_policy_to_str; "unknown" where rmw has no name).
+POLICY_NAMES = {
+    "history": {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"},
+    "reliability": {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown",
+                    4: "best_available"},
+    "durability": {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown",
+                   4: "best_available"},
+    "liveliness": {0: "system_default", 1: "automatic", 3: "manual_by_topic", 4: "unknown",
+                   5: "best_available"},
+}
+POLICY_VALUES = {policy: {name: value for value, name in names.items()}
+                 for policy, names in POLICY_NAMES.items()}
+
+
+def policy_value(policy: str, value) -> int:
+    """The rmw enum value of a QoS policy written either way rosbag2 has written it: the
+    name of version 9 ("reliable") or the number of versions 4-8 (1).
+
+    Raises:
+        ValueError: neither a known name nor an integer.
+    """
+    if isinstance(value, bool):
+        raise ValueError(f"{policy} {value!r} is not a policy")
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str):
+        if value.strip().isdigit():
+            return int(value)
+        if value in POLICY_VALUES[policy]:
+            return POLICY_VALUES[policy][value]
+    raise ValueError(f"{policy} {value!r} is not one of {', '.join(POLICY_VALUES[policy])}")
 
 
 def qos_profile(depth: int, reliability: int, durability: int, history: int = 1,
                 liveliness: int = 1, deadline=None, lifespan=None,
                 liveliness_lease_duration=None,
                 avoid_ros_namespace_conventions: bool = False) -> dict:
-    """One offered QoS profile as rosbag2 records it (policies as rmw enum values:
-    reliability 1 reliable / 2 best effort, durability 1 transient local / 2 volatile,
-    history 1 keep last; durations {"sec", "nsec"}, default infinite)."""
+    """One offered QoS profile as Jazzy's rosbag2 records it (metadata version 9): the
+    policies given as rmw enum values (reliability 1 reliable / 2 best effort, durability
+    1 transient local / 2 volatile, history 1 keep last, 3 unknown as discovery reports a
+    remote publisher's) and written by name; durations {"sec", "nsec"}, default infinite.
+    """
     return {
-        "history": int(history), "depth": int(depth), "reliability": int(reliability),
-        "durability": int(durability), "deadline": dict(deadline or INFINITE_DURATION),
-        "lifespan": dict(lifespan or INFINITE_DURATION), "liveliness": int(liveliness),
+        "history": POLICY_NAMES["history"][int(history)], "depth": int(depth),
+        "reliability": POLICY_NAMES["reliability"][int(reliability)],
+        "durability": POLICY_NAMES["durability"][int(durability)],
+        "deadline": dict(deadline or INFINITE_DURATION),
+        "lifespan": dict(lifespan or INFINITE_DURATION),
+        "liveliness": POLICY_NAMES["liveliness"][int(liveliness)],
         "liveliness_lease_duration": dict(liveliness_lease_duration or INFINITE_DURATION),
         "avoid_ros_namespace_conventions": bool(avoid_ros_namespace_conventions),
     }
 
 
 def qos_profiles_yaml(profiles: list[dict]) -> str:
-    """The ``offered_qos_profiles`` channel metadata: rosbag2's YAML list of profiles."""
-    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False).rstrip("\n")
+    """The ``offered_qos_profiles`` channel metadata: rosbag2's YAML list of profiles, laid
+    out as its yaml-cpp writes it (``[]`` for none)."""
+    return yaml_out.dump(list(profiles))
 
 
 QOS_PROFILES = {
@@ -474,7 +513,8 @@ def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
 
     As rosbag2 plays: reliable only if every recorded publisher offered reliable,
     transient local only if every one offered it (1 = reliable / transient local,
-    2 = best effort / volatile); {} when no profiles were recorded.
+    2 = best effort / volatile); {} when no profiles were recorded. Policies are read by
+    name (metadata version 9) or number (versions 4-8), as rosbag2 reads them.
 
     Raises:
         BagError: the recorded profiles cannot be read.
@@ -482,8 +522,8 @@ def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
     try:
         profiles = load_yaml(metadata.get("offered_qos_profiles", ""), "offered_qos_profiles"
                              ) or []
-        reliability = {int(p["reliability"]) for p in profiles}
-        durability = {int(p["durability"]) for p in profiles}
+        reliability = {policy_value("reliability", p["reliability"]) for p in profiles}
+        durability = {policy_value("durability", p["durability"]) for p in profiles}
     except FileInputError as exc:
         raise BagError(str(exc)) from None
     except (LookupError, TypeError, ValueError, OverflowError):  # Overflow: a policy of .inf
@@ -493,4 +533,3 @@ def offered_qos(metadata: dict[str, str]) -> dict[str, int]:
         return {}
     return {"reliability": 1 if reliability == {1} else 2,
             "durability": 1 if durability == {1} else 2}
-

@@ -141,6 +141,10 @@ class BagWriter:
         self._output.sync()
         self._pending_since = None
 
+    def size(self) -> int:
+        """Bytes handed to the file so far [bytes]: closed chunks, not the open one."""
+        return self._stream.tell()
+
     def still_at_path(self) -> bool:
         """Whether the file written is still the one at :attr:`path` (not deleted, moved
         away or replaced: writing on would fill a file nobody can find); for a file to be
