@@ -175,25 +175,69 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_record(args: argparse.Namespace) -> int:
-    from ..ros_tools import record_topics
+def _record_target(args: argparse.Namespace) -> tuple[str, bool]:
+    """(path, is a rosbag2 folder) of ``record``'s output, checked before ROS starts."""
+    if args.output and args.folder:
+        raise CommandLineError("give the output once: OUT.mcap, a folder name, or -o DIR")
+    name = args.folder or args.output
+    if name is None:  # as ros2 bag record: a folder named after the local start time
+        name = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+    folder = args.folder is not None or not name.endswith(".mcap")
+    if not folder:
+        check_output_files({"output": name})
+        if os.path.isfile(name):  # checked again, atomically, when the file is made
+            raise CommandLineError(f"{printable(name)} exists already: a recording never "
+                                   "replaces a file (give a new one)")
+        split = args.max_bag_size or args.max_bag_duration
+        if split or args.compression_mode != "none" or args.compression_format:
+            raise CommandLineError("--max-bag-size, --max-bag-duration and compression "
+                                   "write a rosbag2 folder: give -o DIR (or a name without "
+                                   ".mcap)")
+        return name, False
+    path = Path(name)
+    if not path.name or path.name in (".", ".."):
+        raise CommandLineError(f"{printable(name)} is not a name for a new bag folder")
+    if os.path.lexists(path):  # checked again, atomically, when the folder is made
+        raise CommandLineError(f"output folder {printable(name)} exists already: a "
+                               "recording never replaces one (give a new name)")
+    if not path.parent.is_dir():
+        raise CommandLineError(f"the folder {printable(str(path.parent))} of "
+                               f"{printable(name)} does not exist")
+    return name, True
 
-    check_output_files({"output": args.output})
-    if os.path.isfile(args.output):  # checked again, atomically, when the file is made
-        raise CommandLineError(f"{printable(args.output)} exists already: a recording never "
-                               "replaces a file (give a new one)")
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from ..bag.qos_overrides import load_qos_overrides
+    from ..bag.rosbag2 import check_compression, check_split_options
+    from ..recorder import record_topics
+
+    target, is_folder = _record_target(args)
+    folder = None
+    if is_folder:
+        check_split_options(args.max_bag_size, args.max_bag_duration)
+        check_compression(args.compression_mode, args.compression_format or "")
+        folder = {"max_bag_size": args.max_bag_size,
+                  "max_bag_duration": args.max_bag_duration,
+                  "compression_mode": args.compression_mode,
+                  "compression_format": args.compression_format or ""}
+    overrides = (load_qos_overrides(args.qos_profile_overrides_path)
+                 if args.qos_profile_overrides_path else None)
 
     with ros_process([]) as stop:
-        result = record_topics(args.output, args.topics, duration=args.duration,
+        result = record_topics(target, args.topics, duration=args.duration,
                                flush_interval=args.flush_interval,
                                use_sim_time=args.use_sim_time, should_stop=stop,
-                               echo=_stderr)
+                               echo=_stderr, all_topics=args.all, folder=folder,
+                               qos_overrides=overrides)
     _stopped_by(stop)
     for topic, count in result["counts"].items():
         _stderr(f"{topic}: {count} messages")
     if result["dropped_before_clock"]:
         _stderr(f"{result['dropped_before_clock']} messages received before the first /clock "
                 "were not recorded")
+    if is_folder and result["files"]:
+        _stderr(f"wrote rosbag2 folder {target}: metadata.yaml and "
+                f"{', '.join(p.name for p in result['files'])}")
     return 0
 
 
@@ -239,16 +283,43 @@ def add_parsers(sub) -> None:
     p.add_argument("--remap", action="append", metavar="OLD:=NEW")
     p.set_defaults(func=cmd_play)
 
-    p = sub.add_parser("record", help="record topics of the ROS graph to MCAP")
-    p.add_argument("output", help="the MCAP file to write")
-    p.add_argument("--topics", nargs="+", required=True, metavar="TOPIC",
-                   help="topics to record, with their types as the graph advertises them "
-                   "(e.g. /bridge/wind/speed /bridge/seed_2c/margin)")
+    p = sub.add_parser(
+        "record", help="record topics of the ROS graph to an MCAP file or a rosbag2 folder",
+        description="Record topics of the ROS graph as ros2 bag record -s mcap does: to one "
+        "MCAP file (OUT.mcap) or to a rosbag2 folder (-o DIR, or a name without .mcap): "
+        "metadata.yaml and DIR_0.mcap, DIR_1.mcap, ... (doc/bags.md).")
+    p.add_argument("output", nargs="?",
+                   help="OUT.mcap: one MCAP file; a name without .mcap: a rosbag2 folder "
+                   "(default with neither this nor -o: a folder rosbag2_<date>-<time>)")
+    p.add_argument("-o", "--output", dest="folder", metavar="DIR",
+                   help="the rosbag2 folder to create (metadata.yaml and DIR_<n>.mcap)")
+    chosen = p.add_mutually_exclusive_group(required=True)
+    chosen.add_argument("--topics", nargs="+", metavar="TOPIC",
+                        help="topics to record, with their types as the graph advertises "
+                        "them (e.g. /bridge/wind/speed /bridge/seed_2c/margin)")
+    chosen.add_argument("-a", "--all", action="store_true",
+                        help="record every topic with a publisher (hidden topics left out), "
+                        "also those that appear while recording")
     p.add_argument("--duration", type=float, help="stop after this long [s]")
     p.add_argument("--flush-interval", type=float, default=1.0,
                    help="longest time data wait in memory [s]")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp with /clock time; nothing is stamped before the first /clock")
+    p.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
+                   help="folder: start a new file once one reaches this size [bytes] "
+                   "(0: never; at least 1024)")
+    p.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="S",
+                   help="folder: start a new file when a message comes more than this after "
+                   "the file's first [s] (0: never)")
+    p.add_argument("--compression-mode", choices=("none", "file", "message"), default="none",
+                   help="folder: file compresses each file to DIR_<n>.mcap.zstd once closed; "
+                   "message is refused, as rosbag2's mcap storage refuses it (the MCAP "
+                   "chunks are zstd-compressed anyway)")
+    p.add_argument("--compression-format", choices=("zstd",),
+                   help="with --compression-mode file")
+    p.add_argument("--qos-profile-overrides-path", metavar="YAML",
+                   help="subscription QoS per topic, as ros2 bag record takes it "
+                   "(doc/bags.md)")
     p.set_defaults(func=cmd_record)
 
     p = sub.add_parser("demo", help="play the storm bag into the monitor node on the "
