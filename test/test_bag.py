@@ -214,13 +214,16 @@ def test_profile_header_schemas_channels_and_qos(profile_bag):
         qos = profiles[0]
         assert set(qos) == QOS_KEYS
         reliability, durability, depth = expected_qos[channel.topic]
-        assert qos["history"] == rclpy_qos.HistoryPolicy.KEEP_LAST.value
+        # rosbag2 metadata version 9 names the policies as rmw's short keys (rclpy's)
+        assert qos["history"] == rclpy_qos.HistoryPolicy.KEEP_LAST.short_key
         assert qos["depth"] == depth
-        assert qos["reliability"] == reliability.value
-        assert qos["durability"] == durability.value
-        assert qos["liveliness"] == rclpy_qos.LivelinessPolicy.AUTOMATIC.value
+        assert qos["reliability"] == reliability.short_key
+        assert qos["durability"] == durability.short_key
+        assert qos["liveliness"] == rclpy_qos.LivelinessPolicy.AUTOMATIC.short_key
         for key in ("deadline", "lifespan", "liveliness_lease_duration"):
-            assert qos[key] == {"sec": 2147483647, "nsec": 4294967295}  # infinite
+            # RMW_DURATION_INFINITE: INT64_MAX ns as {sec, nsec}
+            assert qos[key] == {"sec": 9223372036, "nsec": 854775807}
+            assert qos[key]["sec"] * 10**9 + qos[key]["nsec"] == 2**63 - 1
         assert qos["avoid_ros_namespace_conventions"] is False
     assert set(QOS_PROFILES) == {"sensor", "reliable", "latched"}
 
@@ -1158,7 +1161,8 @@ def test_recover_after_kill_9_gives_a_file_every_reader_opens(tmp_path, spawn):
     with open(recovered, "rb") as stream:
         summary = make_reader(stream).get_summary()
     (channel,) = summary.channels.values()
-    assert yaml.safe_load(channel.metadata["offered_qos_profiles"])[0]["reliability"] == 2
+    assert (yaml.safe_load(channel.metadata["offered_qos_profiles"])[0]["reliability"]
+            == "best_effort")
     assert_one_error_line(run_cli("recover", bag, "-o", bag), "must be a new file")
 
 

@@ -79,7 +79,7 @@ def read_everything(path: Path) -> dict[str, int]:
     return ours
 
 
-def offered_durability(path: Path) -> dict[str, set[int]]:
+def offered_durability(path: Path) -> dict[str, set[str]]:
     with open(path, "rb") as stream:
         summary = make_reader(stream).get_summary()
     return {c.topic: {p["durability"] for p in yaml.safe_load(c.metadata["offered_qos_profiles"])}
@@ -122,8 +122,8 @@ def test_record_of_the_node_is_read_everywhere_and_plays_back_latched(ros_env, m
     assert kinds.topics["/rosout"] == "rcl_interfaces/msg/Log"
     assert kinds.topics[f"{ns}/alerts"] == "std_msgs/msg/String"
     durability = offered_durability(graph)
-    assert durability[f"{ns}/alerts"] == {1}  # latched: what the node offered
-    assert durability[f"{ns}/{STAY}/margin"] == {2}
+    assert durability[f"{ns}/alerts"] == {"transient_local"}  # latched: what the node offered
+    assert durability[f"{ns}/{STAY}/margin"] == {"volatile"}
     alerts = [decode_string(m.data) for m in read_bag(graph, topics={f"{ns}/alerts"})]
     assert json.loads(alerts[0])["levels"]  # the state at subscription (transient local)
     assert any("ERROR" in json.loads(a)["levels"].values() for a in alerts)

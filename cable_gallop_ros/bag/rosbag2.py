@@ -173,6 +173,7 @@ class Rosbag2Writer:
         compression_mode: "none" or "file" ("message" is refused, see module doc).
         compression_format: "zstd" with "file", else "".
         flush_interval: longest time [s] data wait in memory (see BagWriter).
+        chunk_size: MCAP chunk size [bytes] (see BagWriter).
         custom_data: rosbag2's custom_data (string to string).
         ros_distro: written as ros_distro (default: $ROS_DISTRO, else "jazzy").
     """
@@ -180,7 +181,7 @@ class Rosbag2Writer:
     def __init__(self, folder: str | Path, max_bag_size: int = 0,
                  max_bag_duration: float = 0.0, compression_mode: str = "none",
                  compression_format: str = "", flush_interval: float = 1.0,
-                 custom_data: dict[str, str] | None = None,
+                 chunk_size: int = 1024 * 1024, custom_data: dict[str, str] | None = None,
                  ros_distro: str | None = None) -> None:
         check_split_options(max_bag_size, max_bag_duration)
         check_compression(compression_mode, compression_format)
@@ -193,6 +194,7 @@ class Rosbag2Writer:
         self._compression = ((compression_format, compression_mode.upper())
                              if self._file_mode else ("", ""))
         self._flush_interval = flush_interval
+        self._chunk_size = chunk_size
         self._custom = dict(custom_data or {})
         self._distro = ros_distro if ros_distro is not None else (
             os.environ.get("ROS_DISTRO") or "jazzy")
@@ -233,6 +235,7 @@ class Rosbag2Writer:
         # plain, as the mcap storage's default: compressing twice gains nothing).
         self._writer = BagWriter(self.folder / self._file_name(index),
                                  flush_interval=self._flush_interval,
+                                 chunk_size=self._chunk_size,
                                  compression="none" if self._file_mode else "zstd",
                                  create="new")
         self._record_metadata()

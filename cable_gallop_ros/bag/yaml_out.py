@@ -12,12 +12,25 @@ characters) is double-quoted. No ROS, no I/O.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 
 import yaml
 
 _PLAIN = re.compile(r"[A-Za-z0-9_/.~+-][A-Za-z0-9_/.:+-]*")
+# Plain for sure: starting with a letter or "/" it is no number, and it is not one of YAML
+# 1.1's booleans or nulls (a quick path: a folder of 10 000 split files lists 10 000 names)
+_SURELY_PLAIN = re.compile(r"[A-Za-z/][A-Za-z0-9_/.+-]*")
+_WORDS = {"y", "n", "yes", "no", "on", "off", "true", "false", "null"}
+
+
+@functools.lru_cache(maxsize=1024)
+def _reads_back(text: str) -> bool:
+    try:
+        return yaml.safe_load(text) == text
+    except yaml.YAMLError:
+        return False
 
 
 def _scalar(value) -> str:
@@ -30,12 +43,10 @@ def _scalar(value) -> str:
     if isinstance(value, float):
         return repr(value)
     text = str(value)
-    if _PLAIN.fullmatch(text) and not text.endswith(":"):
-        try:
-            if yaml.safe_load(text) == text:
-                return text
-        except yaml.YAMLError:
-            pass
+    if _SURELY_PLAIN.fullmatch(text) and text.lower() not in _WORDS:
+        return text
+    if _PLAIN.fullmatch(text) and not text.endswith(":") and _reads_back(text):
+        return text
     return json.dumps(text)  # JSON's escapes are valid in a YAML double-quoted scalar
 
 
