@@ -30,6 +30,7 @@ LIVE_ROS_FILES = frozenset({
     "test_dashboard_browser.py", "test_dependencies.py", "test_faults.py", "test_node.py",
     "test_play.py", "test_record_play.py", "test_vibration_imu.py",
     "test_vibration_node.py", "test_vibration_sensors.py", "test_load_cell.py",
+    "test_record_rosbag2.py",
 })
 #: Files of mostly offline tests with a few live ones: those (the tests that use the
 #: ``ros_env`` fixture or are marked ``live_ros``) join the live group, the rest run beside it.
