@@ -1097,7 +1097,8 @@ def test_rosbag2_folder_without_metadata_reads_its_files_by_split_index(tmp_path
     ("rosbag2_bagfile_information: {storage_identifier: mcap, relative_file_paths: []}",
      "lists no files"),
     ("rosbag2_bagfile_information: {storage_identifier: mcap, compression_mode: FILE, "
-     "compression_format: zstd, relative_file_paths: [a.mcap.zstd]}", "compressed as a whole"),
+     "compression_format: lz4, relative_file_paths: [a.mcap.lz4]}",
+     "compressed as a whole with 'lz4' are not supported"),
     ("just text", "not a rosbag2 metadata file"),
     # Found by the property tests: a name longer than a file name can be (the message
     # was 2000 characters long), and a lone surrogate (a UnicodeEncodeError traceback).

@@ -232,6 +232,23 @@ def test_file_compression_as_rosbag2_compression(tmp_path):
     with AnyReader([folder]) as reader:
         assert [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
                 ] == [float(k) for k in range(30)]
+    # the package's own readers (play, replay, report, identify all read through
+    # bag_files/read_bag) see the same messages as from the uncompressed folder
+    plain = tmp_path / "plain"
+    write_folder(plain, count=30, max_bag_duration=1)
+    report = ReadReport()
+    got = [(m.topic, m.log_time, m.data) for m in read_bag(folder, report)]
+    assert got == [(m.topic, m.log_time, m.data) for m in read_bag(plain)]
+    assert len(got) == 30 and report.losses() == []
+
+
+def test_a_damaged_whole_file_compression_is_one_clear_error(tmp_path):
+    folder = tmp_path / "zipped"
+    meta = write_folder(folder, count=10, compression_mode="file", compression_format="zstd")
+    first = folder / meta["relative_file_paths"][0]
+    first.write_bytes(b"not zstd at all" * 10)
+    with pytest.raises(BagError, match="not a zstd-compressed file"):
+        list(read_bag(folder))
 
 
 @pytest.mark.parametrize(("options", "words"), [

@@ -26,6 +26,7 @@ from typing import NamedTuple
 from ..files import FileInputError, is_folder, load_yaml, printable, read_text, shown
 from . import BagError, BagMissingError
 from .encoding import offered_qos
+from .whole_file import decompressed
 
 
 class BagMessage(NamedTuple):
@@ -346,10 +347,10 @@ def _rosbag2_files(folder: Path) -> list[Path]:
                        "mcap)")
     if not isinstance(compressed, str):
         raise BagError(f"{meta_path}: compression_mode {shown(compressed)} is not a string")
-    if compressed.upper() == "FILE":
-        raise BagError(f"{folder}: files compressed as a whole "
-                       f"({shown(info.get('compression_format'))}) are not supported; record "
-                       "with MCAP chunk compression")
+    whole_files = compressed.upper() == "FILE"
+    if whole_files and info.get("compression_format") != "zstd":
+        raise BagError(f"{folder}: files compressed as a whole with "
+                       f"{shown(info.get('compression_format'))} are not supported (only zstd)")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise BagError(f"{meta_path}: relative_file_paths lists no files")
     if any("\x00" in n for n in names):  # no file name holds one
@@ -373,8 +374,9 @@ def _rosbag2_files(folder: Path) -> list[Path]:
         if path in listed:  # read once per listing: 20 000 listings took 34 s
             raise BagError(f"{meta_path}: relative_file_paths lists {shown(name)} twice")
         listed.add(path)
-        files.append(path)
+        files.append(decompressed(path) if whole_files and path.suffix == ".zstd" else path)
     return files
+
 
 
 def bag_files(path: str | Path) -> list[Path]:
