@@ -68,6 +68,7 @@ from .margin_tables import build_tables
 from .mechanics.angles import HALF_PI, TWO_PI, theta_from_direction, wrap_two_pi
 from .mechanics.direction_table import DirectionTable
 from .mechanics.directions import NO_SET
+from .mechanics.postcritical import AmplitudeTable
 from .model_file import PrecomputedModel
 
 OUTSIDE_DATA = "not assessed: yaw angle outside every coefficient set's validity"
@@ -236,6 +237,12 @@ class MarginEvaluator:
         :meth:`oriented`), whose stays one batch call can evaluate together (the tables
         do not depend on the bearing, only theta does)."""
         return id(self._arrays)
+
+    @property
+    def amplitude_table(self) -> AmplitudeTable | None:
+        """The model file's predicted limit-cycle amplitudes (``precompute --postcritical``),
+        or None: the monitor then levels on the linear model alone."""
+        return None if self.model is None else self.model.amplitude_table
 
     def oriented(self, chord_bearing: float) -> MarginEvaluator:
         """The same model's evaluator for a stay whose chord bearing is ``chord_bearing``

@@ -19,7 +19,9 @@ Pipeline for each accepted speed sample at time t:
    mean direction, and the least V_cr over mean +/- ``spread_factor`` * sigma;
 6. per stay: the alert level (OK, WARN, ERROR, NOT_ASSESSED) from the
    utilisation chosen by ``level_source`` and where the speed lies relative to the
-   unstable window (:func:`next_level`), with hysteresis.
+   unstable window (:func:`next_level`), with hysteresis; with the model file's
+   amplitude table, also from the predicted limit-cycle amplitude at the mean direction
+   (:func:`next_level_predicted`).
 
 Steps 5 and 6 run as array operations over the stays that share a model's tables (all
 stays see the same wind; only their bearings differ): at least ``batch_min`` such stays
@@ -205,12 +207,20 @@ def reference_speed_factor(anemometer_height: float, terrain_category: str, code
     return 1.0 / profile_factor(anemometer_height, terrain_category, code)
 
 
+#: The amplitude limit / b [-] of a stay without an accelerometer (the default of the
+#: vibration path's ``accelerometer.amplitude_limit_ratio``).
+DEFAULT_AMPLITUDE_LIMIT = 0.5
+
+
 @dataclass(frozen=True)
 class StaySpec:
-    """One monitored stay: its name and its margin evaluator (model + orientation)."""
+    """One monitored stay: its name, its margin evaluator (model + orientation) and the
+    predicted amplitude above which it is ERROR, amplitude / b [-] (the vibration path's
+    acceptance limit of its accelerometer; used only with an amplitude table)."""
 
     name: str
     evaluator: MarginEvaluator
+    amplitude_limit_ratio: float = DEFAULT_AMPLITUDE_LIMIT
 
 
 @dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
@@ -227,6 +237,10 @@ class StayResult(Margin):
         spread_above_window: True if somewhere in the spread the speed lies above a
             closed unstable window.
         level: the alert level after this sample.
+        predicted_amplitude: the largest stable limit cycle's amplitude over the span / b
+            [-] at the mean direction and V, from the model file's amplitude table (0
+            where the cable at rest is the only attractor; nan without a table or outside
+            its speeds).
     """
 
     name: str
@@ -236,6 +250,7 @@ class StayResult(Margin):
     spread_assessed: bool
     spread_above_window: bool
     level: Level
+    predicted_amplitude: float
 
 
 @dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
@@ -382,6 +397,36 @@ def _level_codes(previous, utilization, above_window, warn: float, band: float):
     return raw + falling * (held - raw)
 
 
+def next_level_predicted(previous: Level, utilization: float, above_window: bool,
+                         amplitude: float, limit: float, warn: float, band: float) -> Level:
+    """:func:`next_level` with the predicted limit-cycle ``amplitude`` / b [-] of the
+    model's amplitude table (nan: no table, or outside its speeds: :func:`next_level`).
+
+    ERROR where the linear onset is passed (utilisation >= 1) or the amplitude exceeds
+    ``limit`` / b; above a closed window WARN while a stable cycle coexists (amplitude >
+    0), otherwise the utilisation's rule (OK far from the window); below the onset a
+    stable cycle that coexists with the cable at rest (a subcritical branch) is WARN, and
+    a stay that was ERROR stays ERROR as long as one does: falling, the cable stays on
+    its cycle until the wind is below the cycle's lowest speed.
+    """
+    return _LEVELS[_predicted_codes(previous, utilization, above_window, amplitude, limit,
+                                    warn, band)]
+
+
+def _predicted_codes(previous, utilization, above_window, amplitude, limit, warn: float,
+                     band: float):
+    """:func:`next_level_predicted` on level codes, with operators only (a float or a
+    numpy array of stays alike, like :func:`_level_codes`)."""
+    known = (amplitude == amplitude) * 1  # not nan
+    cycle = (amplitude > 0.0) * 1
+    # Above a closed window the table decides whether anything still moves.
+    above = above_window * (1 - known * (1 - cycle))
+    codes = _level_codes(previous, utilization, above, warn, band)
+    held = cycle * (1 - above_window * 1) * (previous == Level.ERROR)
+    raised = cycle + (((amplitude > limit) * 1 + held) > 0) * 1
+    return codes + (raised > codes) * (raised - codes)
+
+
 _LEVELS = tuple(Level)  # code -> Level without IntEnum's lookup (per stay and sample)
 
 
@@ -430,6 +475,8 @@ class _Batch:
         self.names = [s.name for s in stays]
         self.evaluator = stays[0].evaluator
         self.bearings = np.array([s.evaluator.chord_bearing for s in stays])
+        self.amplitudes = self.evaluator.amplitude_table
+        self.limits = np.array([s.amplitude_limit_ratio for s in stays])
         # The stays' levels as codes, kept equal to the monitor's ``levels``.
         self.codes = np.full(len(stays), int(Level.STALE), dtype=np.int64)
 
@@ -594,18 +641,25 @@ class WindMonitor:
         else:
             driving, above = m.utilization, m.above_window
         previous = self.levels[stay.name]
+        table = ev.amplitude_table
+        amplitude = math.nan if table is None else table.lookup(m.theta, speed)
         if math.isnan(driving):
             level = Level.NOT_ASSESSED
-        else:
+        elif table is None:
             level = next_level(previous, driving, above, s.warn_utilization, s.hysteresis)
+        else:
+            level = next_level_predicted(previous, driving, above, amplitude,
+                                         stay.amplitude_limit_ratio, s.warn_utilization,
+                                         s.hysteresis)
         if level != previous:
             found.append((index, self._change(wind, stay.name, previous, level, driving,
-                                              above, m.reason, m.beta, m.calm)))
+                                              above, m.reason, m.beta, m.calm, amplitude,
+                                              stay.amplitude_limit_ratio)))
         return StayResult(
             m.theta, m.alpha, m.beta, m.critical_speed, m.window_top, m.margin,
             m.utilization, m.damping_ratio, m.assessed, m.reason, m.coefficient_set, m.calm,
             m.above_window, stay.name, spread.least_critical_speed, least_margin, peak,
-            spread.assessed, spread_above, level)
+            spread.assessed, spread_above, level, amplitude)
 
     def _evaluate_batch(self, batch: _Batch, wind: WindAverage, half: float,
                         found: list[tuple[int, LevelChange]]) -> dict[str, np.ndarray]:
@@ -622,37 +676,47 @@ class WindMonitor:
             driving, above = peak, spread_above
         else:
             driving, above = m["utilization"], m["above_window"]
+        if batch.amplitudes is None:
+            amplitude = np.full(len(batch.names), math.nan)
+        else:
+            amplitude = batch.amplitudes.lookup_many(m["theta"], speed)
         with np.errstate(invalid="ignore"):
             previous = batch.codes
-            codes = np.where(np.isnan(driving), Level.NOT_ASSESSED, _level_codes(
-                previous, driving, above, s.warn_utilization, s.hysteresis))
+            rule = (_level_codes(previous, driving, above, s.warn_utilization, s.hysteresis)
+                    if batch.amplitudes is None else
+                    _predicted_codes(previous, driving, above, amplitude, batch.limits,
+                                     s.warn_utilization, s.hysteresis))
+            codes = np.where(np.isnan(driving), Level.NOT_ASSESSED, rule)
         for k in np.flatnonzero(codes != previous).tolist():
             name = batch.names[k]
             set_name = ev.set_name(int(m["set_index"][k]))
             reason = "" if m["assessed"][k] else not_assessed_reason(set_name)
             found.append((batch.indices[k], self._change(
                 wind, name, self.levels[name], _LEVELS[codes[k]], float(driving[k]),
-                bool(above[k]), reason, float(m["beta"][k]), bool(m["calm"][k]))))
+                bool(above[k]), reason, float(m["beta"][k]), bool(m["calm"][k]),
+                float(amplitude[k]), float(batch.limits[k]))))
         batch.codes = codes
         m.update(least_margin=least_margin, peak_utilization=peak,
-                 spread_above_window=spread_above, level=codes)
+                 spread_above_window=spread_above, level=codes, predicted_amplitude=amplitude)
         return m
 
     def _change(self, wind: WindAverage, name: str, previous: Level, level: Level,
-                driving: float, above: bool, reason: str, beta: float, calm: bool
-                ) -> LevelChange:
+                driving: float, above: bool, reason: str, beta: float, calm: bool,
+                amplitude: float, limit: float) -> LevelChange:
         """The record of ``name``'s level change (applied to :attr:`levels`)."""
         self.levels[name] = level
         return LevelChange(wind.time_ns, name, previous, level, change_reason(
             level, driving, above, self.settings.level_source, wind.reference_speed, reason,
-            beta, calm))
+            beta, calm, amplitude, limit))
 
 
 def change_reason(level: Level, driving: float, above: bool, level_source: str,
-                  speed: float, reason: str, beta: float, calm: bool) -> str:
+                  speed: float, reason: str, beta: float, calm: bool,
+                  amplitude: float = math.nan, limit: float = math.nan) -> str:
     """The reason text of a level change (the monitor's and the vector engine's): the
     utilisation that drove it, where the speed lies relative to the unstable window, V,
-    and why a wind is not assessed."""
+    the predicted amplitude against its limit (with an amplitude table) and why a wind is
+    not assessed."""
     if level == Level.NOT_ASSESSED:
         return f"{reason or 'not assessed'} (beta = {math.degrees(beta):.2f} deg)"
     position = window_position(driving, above)
@@ -660,5 +724,7 @@ def change_reason(level: Level, driving: float, above: bool, level_source: str,
              "above": ", above a closed unstable window: the stay may still be oscillating"
              }.get(position, "")
     quiet = " (calm: below the data's Reynolds numbers)" if calm else ""
-    return (f"utilization {driving:.3f} ({level_source}){where}, "
+    predicted = ("" if math.isnan(amplitude) else
+                 f", predicted amplitude {amplitude:.3f} b (limit {limit:g} b)")
+    return (f"utilization {driving:.3f} ({level_source}){where}{predicted}, "
             f"V = {speed:.2f} m/s{quiet}")

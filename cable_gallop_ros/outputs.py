@@ -34,7 +34,7 @@ if TYPE_CHECKING:
 
 #: Per-stay output topics (under ``<stay>/``), in publishing order.
 OUTPUT_TOPICS = ("margin", "utilization", "critical_speed", "damping_ratio", "least_margin",
-                 "alpha", "beta")
+                 "alpha", "beta", "predicted_amplitude")
 #: The fleet message (one per published update, every stay): its topic, and its columns,
 #: the per-stay topics' values (nan where a topic is not published) and the level code.
 FLEET_TOPIC = "fleet"
@@ -73,13 +73,15 @@ def published_values(result: StayResult) -> list[tuple[str, float]]:
 
     Each topic carries the result's field of the same name: margin, utilization,
     critical_speed and damping_ratio only while the mean direction is assessed;
-    least_margin while any of the spread is; alpha, beta always. The node and the
-    offline replay both publish exactly this.
+    least_margin while any of the spread is; alpha, beta always; predicted_amplitude
+    (largest stable cycle / b) where the model file's amplitude table gives one. The node
+    and the offline replay both publish exactly this.
     """
     spread = not math.isnan(result.least_margin)
     shown = {"margin": result.assessed, "utilization": result.assessed,
              "critical_speed": result.assessed, "damping_ratio": result.assessed,
-             "least_margin": spread, "alpha": True, "beta": True}
+             "least_margin": spread, "alpha": True, "beta": True,
+             "predicted_amplitude": not math.isnan(result.predicted_amplitude)}
     return [(topic, getattr(result, topic)) for topic in OUTPUT_TOPICS if shown[topic]]
 
 

@@ -130,6 +130,9 @@ def _stay_status(stay: StaySpec, level: Level, result: StayResult | None,
             ("least damping ratio [%]", _fmt(result.damping_ratio * 100.0, 4)),
         ):
             out.add(key, value)
+        if stay.evaluator.amplitude_table is not None:  # precompute --postcritical
+            out.add("predicted amplitude / b [-]", _fmt(result.predicted_amplitude, 4))
+            out.add("predicted amplitude limit / b [-]", _fmt(stay.amplitude_limit_ratio, 3))
     return out.status(status_name(node_label, stay.name), stay.name)
 
 

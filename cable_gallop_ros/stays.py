@@ -17,7 +17,7 @@ from .errors import UserError
 from .margin import MarginEvaluator
 from .mechanics.angles import stay_bearing
 from .model_file import ModelFileError, load_model
-from .monitor import StaySpec
+from .monitor import DEFAULT_AMPLITUDE_LIMIT, StaySpec
 from .package_data import PackageFileError, resolve_path
 from .parameters import NodeParameters
 from .yaml_fields import ConfigError
@@ -102,5 +102,7 @@ def load_stays(params: NodeParameters, log=None) -> list[StaySpec]:
         if values["chord_bearing_deg"] >= 0.0:
             evaluator = evaluator.oriented(stay_bearing(values["chord_bearing_deg"],
                                                         values["lower_end"]))
-        stays.append(StaySpec(name, evaluator))
+        # the vibration path's acceptance limit is the predicted amplitude's too
+        limit = values.get("accelerometer.amplitude_limit_ratio", DEFAULT_AMPLITUDE_LIMIT)
+        stays.append(StaySpec(name, evaluator, float(limit)))
     return stays

@@ -34,7 +34,8 @@ LIVE_ROS_FILES = frozenset({
 })
 #: Files of mostly offline tests with a few live ones: those (the tests that use the
 #: ``ros_env`` fixture or are marked ``live_ros``) join the live group, the rest run beside it.
-PARTLY_LIVE_FILES = frozenset({"test_docs_json.py", "test_replay.py"})
+PARTLY_LIVE_FILES = frozenset({"test_docs_json.py", "test_replay.py",
+                               "test_predicted_amplitude.py"})
 LIVE_ROS_GROUP = "live_ros"
 #: The files of the full suite only: live nodes, the commands of the pages, the site's build,
 #: and the files of many command-line processes (seconds each), bags and long records. Every

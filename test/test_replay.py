@@ -555,7 +555,8 @@ def test_node_recording_replays_to_identical_outputs_and_changes(ros_env, model_
     # fleet message too.
     for topic in (*OUTPUT_TOPICS, FLEET_TOPIC):
         name = f"{ns}/{STAY}/{topic}" if topic != FLEET_TOPIC else f"{ns}/{FLEET_TOPIC}"
-        assert by_topic[name], topic
+        # predicted_amplitude goes out only with an amplitude table (none here)
+        assert bool(by_topic[name]) == (topic != "predicted_amplitude"), topic
         assert [(m.log_time, m.data) for m in out[name]] == [
             (m.log_time, m.data) for m in by_topic[name]], topic
     # The output rate: the stay values went out on a grid of 1 / output_rate s of sample

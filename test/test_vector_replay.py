@@ -607,18 +607,20 @@ def test_output_rate_thins_only_the_recorded_topics(two_stays, tmp_path):
 WIND_TOPICS = {"/wind/speed": "std_msgs/msg/Float64", "/wind/direction": "std_msgs/msg/Float64"}
 
 
-@pytest.mark.parametrize(("topics", "mcap_path", "accelerometers", "expected"), [
-    (WIND_TOPICS, None, False, "vector"),
-    (WIND_TOPICS, "out.mcap", False, "stream"),
+@pytest.mark.parametrize(("topics", "mcap_path", "accelerometers", "tables", "expected"), [
+    (WIND_TOPICS, None, False, False, "vector"),
+    (WIND_TOPICS, "out.mcap", False, False, "stream"),
     (WIND_TOPICS | {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}, None, False,
-     "stream"),
-    (WIND_TOPICS | {"/diagnostics": "std_msgs/msg/String"}, None, False, "vector"),
-    (WIND_TOPICS, None, True, "stream"),
-], ids=["plain-wind", "mcap-out", "node-recording", "foreign-diagnostics", "accelerometers"])
+     False, "stream"),
+    (WIND_TOPICS | {"/diagnostics": "std_msgs/msg/String"}, None, False, False, "vector"),
+    (WIND_TOPICS, None, True, False, "stream"),
+    (WIND_TOPICS, None, False, True, "stream"),
+], ids=["plain-wind", "mcap-out", "node-recording", "foreign-diagnostics", "accelerometers",
+        "amplitude-table"])
 def test_choose_engine_takes_vector_only_where_it_gives_everything(
-        topics, mcap_path, accelerometers, expected):
-    assert choose_engine("auto", topics, mcap_path, accelerometers) == expected
+        topics, mcap_path, accelerometers, tables, expected):
+    assert choose_engine("auto", topics, mcap_path, accelerometers, tables) == expected
     if expected == "stream":
         with pytest.raises(ReplayError, match="the vector engine cannot replay this"):
-            choose_engine("vector", topics, mcap_path, accelerometers)
-    assert choose_engine("stream", topics, mcap_path, accelerometers) == "stream"
+            choose_engine("vector", topics, mcap_path, accelerometers, tables)
+    assert choose_engine("stream", topics, mcap_path, accelerometers, tables) == "stream"

@@ -318,27 +318,26 @@ class AmplitudeTable:
     def lookup(self, theta: float, speed: float) -> float:
         """Amplitude / b [-] at any wind angle theta [rad] (folded) and V [m/s]: linear in
         both between the table's nodes, nan outside the speeds or next to a nan."""
+        return float(self.lookup_many(np.array([theta], dtype=float), speed)[0])
+
+    def lookup_many(self, theta: np.ndarray, speed: float) -> np.ndarray:
+        """:meth:`lookup` of every angle of ``theta`` [rad] at one V [m/s] (the monitor's
+        stays of one model sharing a wind)."""
         from .direction_table import fold_theta
 
-        t = float(fold_theta(theta))
+        t = np.asarray(fold_theta(np.asarray(theta, dtype=float)), dtype=float)
         if not self.speeds[0] <= speed <= self.speeds[-1]:
-            return math.nan
-        i = int(np.clip(np.searchsorted(self.theta_reduced, t) - 1, 0,
-                        len(self.theta_reduced) - 2)) if len(self.theta_reduced) > 1 else 0
+            return np.full(t.shape, math.nan)
         j = int(np.clip(np.searchsorted(self.speeds, speed) - 1, 0, len(self.speeds) - 2))
-        if len(self.theta_reduced) == 1:
-            rows, wt = [0], [1.0]
-        else:
-            a, b = self.theta_reduced[i], self.theta_reduced[i + 1]
-            u = 0.0 if b == a else (t - a) / (b - a)
-            rows, wt = [i, i + 1], [1.0 - u, u]
         v0, v1 = self.speeds[j], self.speeds[j + 1]
         r = 0.0 if v1 == v0 else (speed - v0) / (v1 - v0)
-        total = 0.0
-        for row, w in zip(rows, wt):
-            total += w * ((1.0 - r) * self.amplitude_ratio[row, j]
-                          + r * self.amplitude_ratio[row, j + 1])
-        return float(total)
+        at_speed = (1.0 - r) * self.amplitude_ratio[:, j] + r * self.amplitude_ratio[:, j + 1]
+        if len(self.theta_reduced) == 1:
+            return np.full(t.shape, at_speed[0])
+        i = np.clip(np.searchsorted(self.theta_reduced, t) - 1, 0, len(self.theta_reduced) - 2)
+        a, b = self.theta_reduced[i], self.theta_reduced[i + 1]
+        u = np.where(b == a, 0.0, (t - a) / np.where(b == a, 1.0, b - a))
+        return (1.0 - u) * at_speed[i] + u * at_speed[i + 1]
 
 
 def build_amplitude_table(model: NonlinearModel, problems: Sequence[DirectionProblem],

@@ -95,7 +95,8 @@ def replay_bag(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = Rep
     clock_topics = {t for t, k in topics.items() if k == CLOCK_TYPE}
     if clock_topics:  # the same finding whichever engine replays the wind
         summary.losses += clock_jumps(bag, clock_topics)
-    engine = choose_engine(options.engine, topics, options.mcap_path, bool(sensors))
+    engine = choose_engine(options.engine, topics, options.mcap_path, bool(sensors),
+                           any(s.evaluator.amplitude_table is not None for s in setup.stays))
     if engine == "vector":
         return _replay_vector(bag, summary, setup, options, topics, progress, exceedance)
     return _replay_stream(bag, summary, setup, options, topics, health, sensors,
@@ -237,13 +238,15 @@ class ReplayError(UserError, ValueError):
 
 
 def choose_engine(engine: str, topics: dict[str, str], mcap_path: str | None,
-                  accelerometers: bool = False) -> str:
+                  accelerometers: bool = False, amplitude_tables: bool = False) -> str:
     """"stream" or "vector" for a replay of a bag with ``topics`` (topic -> type).
 
     The vector engine gives the summary and the CSV; the node's topics, alerts and
     /diagnostics as MCAP, replays timed by a node recording's own /diagnostics, and
     cable health from accelerometers (``accelerometers``: the stays have some in the
-    bag) stay on the streaming path, which reproduces them byte for byte.
+    bag) and the predicted amplitude's level rule (``amplitude_tables``: a stay's model
+    file has an amplitude table) stay on the streaming path, which reproduces them byte
+    for byte.
 
     Raises:
         ReplayError: ``engine`` is "vector" where it cannot run, or unknown.
@@ -257,6 +260,9 @@ def choose_engine(engine: str, topics: dict[str, str], mcap_path: str | None,
         why.append("the bag has the node's /diagnostics, the timer of its replay")
     if accelerometers:
         why.append("cable health from accelerometers runs sample by sample")
+    if amplitude_tables:
+        why.append("the predicted amplitude's level rule (a model's amplitude table) runs "
+                   "sample by sample")
     if engine == "auto":
         return "stream" if why else "vector"
     if engine == "vector" and why:
