@@ -5,7 +5,8 @@ Run:  python benchmarks/bench_replay.py [--hours 24] [--rate 20] [--repeat 3]
                                         [--archive-days 30] [--archive-rate 5] [--jobs 2]
 
 Writes a synthetic bag (wind speed and direction at RATE Hz for HOURS; 24 h at 20 Hz
-is about 3.5 million messages) and one an eighth as long to a temporary folder, then
+is about 3.5 million messages) and one an eighth as long to a temporary folder, with
+the paper's stay precomputed once into a model file there (each child loads it), then
 measures, each in its own child process (so each has its own peak memory):
 
 - mcap: iterating the file's messages with the mcap library's reader;
@@ -93,17 +94,26 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _setup():
+def write_model(path: Path) -> None:
+    """The paper's stay precomputed once, into ``path``: every child loads it (a model
+    file, as the node and ``cable-gallop replay`` do) instead of building its own."""
     from cable_gallop_ros.config import load_cable
-    from cable_gallop_ros.margin import MarginEvaluator
-    from cable_gallop_ros.monitor import MonitorSettings, StaySpec
+    from cable_gallop_ros.model_file import save_model
     from cable_gallop_ros.precompute import build_model
 
-    model = build_model(load_cable(REPO / "config/cables/seed_2c.yaml"))
+    save_model(build_model(load_cable(REPO / "config/cables/seed_2c.yaml")), path)
+
+
+def _setup(model_path: str):
+    from cable_gallop_ros.margin import MarginEvaluator
+    from cable_gallop_ros.model_file import load_model
+    from cable_gallop_ros.monitor import MonitorSettings, StaySpec
+
+    model = load_model(Path(model_path))
     return [StaySpec("seed_2c", MarginEvaluator(model))], MonitorSettings()
 
 
-def child(kind: str, path: str) -> None:
+def child(kind: str, path: str, model_path: str) -> None:
     """Run one measurement and print JSON {seconds, messages, max_rss_mb[, summary]}."""
     out = {}
     if kind == "mcap":
@@ -126,8 +136,8 @@ def child(kind: str, path: str) -> None:
         from cable_gallop_ros.replay.engines import replay_bag
         from cable_gallop_ros.replay.setup import ReplayOptions, ReplaySetup
 
-        stays, settings = _setup()
-        start = time.perf_counter()  # the model build is not replay time
+        stays, settings = _setup(model_path)
+        start = time.perf_counter()  # the model load is not replay time
         summary = replay_bag(path, ReplaySetup(stays, settings), ReplayOptions(engine=kind))
         count = summary.wind_messages
         out["summary"] = summary.to_json()
@@ -136,14 +146,14 @@ def child(kind: str, path: str) -> None:
     print(json.dumps(out))
 
 
-def archive_child(folder: str, jobs: int, dask: bool) -> None:
+def archive_child(folder: str, jobs: int, dask: bool, model_path: str) -> None:
     """Replay the archive in ``folder``; print JSON {seconds, messages, merged}."""
     from cable_gallop_ros.archive import archive_bags, merge, replay_archive
     from cable_gallop_ros.package_data import package_file
     from cable_gallop_ros.parameters import load_parameters_file
     from cable_gallop_ros.replay.setup import DiagnosticsNaming, ReplaySetup
 
-    stays, settings = _setup()
+    stays, settings = _setup(model_path)
     setup = ReplaySetup(stays, settings, DiagnosticsNaming(),
                         load_parameters_file(package_file("config/monitor.yaml")))
     bags = archive_bags([folder])
@@ -183,14 +193,16 @@ def run(args: argparse.Namespace, folder: Path) -> bool:
     """Write the bags in ``folder``, measure and print; True when the vector engine ran
     and gave the stream engine's summary."""
     long_bag, short_bag = folder / "long.mcap", folder / "short.mcap"
+    model = folder / "seed_2c.model.json"
+    write_model(model)
     started = time.perf_counter()
     total = write_bag(long_bag, args.hours, args.rate)
     write_bag(short_bag, args.hours / 8.0, args.rate)
     print(f"wrote {total} messages ({args.hours:g} h at {args.rate:g} Hz, "
           f"{long_bag.stat().st_size / 1e6:.0f} MB) in {time.perf_counter() - started:.0f} s")
-    runs = {kind: measure(kind, long_bag, repeat=1 if kind == "stream" else args.repeat)
+    runs = {kind: measure(kind, long_bag, model, repeat=1 if kind == "stream" else args.repeat)
             for kind in ("mcap", "rosbags", "stream", "vector")}
-    short = measure("vector", short_bag, repeat=args.repeat)
+    short = measure("vector", short_bag, model, repeat=args.repeat)
     rate = {kind: r["messages"] / r["seconds"] for kind, r in runs.items()}
     same = runs["stream"]["summary"] == runs["vector"]["summary"]
     for kind, label in (("mcap", "mcap library iteration"), ("rosbags", "rosbags AnyReader"),
@@ -210,9 +222,9 @@ def run(args: argparse.Namespace, folder: Path) -> bool:
         count = write_archive(archive, args.archive_days, args.archive_rate, args.jobs)
         print(f"wrote an archive of {args.archive_days} one-day bags, {count} messages at "
               f"{args.archive_rate:g} Hz, in {time.perf_counter() - started:.0f} s")
-        serial = measure("archive", archive, 1, "local")
-        pooled = measure("archive", archive, args.jobs, "local")
-        dask = measure("archive", archive, args.jobs, "dask")
+        serial = measure("archive", archive, 1, "local", model)
+        pooled = measure("archive", archive, args.jobs, "local", model)
+        dask = measure("archive", archive, args.jobs, "dask", model)
         for label, r in (("1 process", serial), (f"{args.jobs} processes", pooled),
                          (f"Dask, {args.jobs} workers", dask)):
             print(f"archive, {label:18s}: {r['seconds']:6.1f} s, "
@@ -234,7 +246,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.child:
         if args.child[0] == "archive":
-            archive_child(args.child[1], int(args.child[2]), args.child[3] == "dask")
+            archive_child(args.child[1], int(args.child[2]), args.child[3] == "dask",
+                          args.child[4])
         else:
             child(*args.child)
         return
