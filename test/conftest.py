@@ -230,6 +230,24 @@ def table_reader():
     return read
 
 
+#: What a vibration recipe simulates (:func:`vibration_bags.simulate_recipe`): records of
+#: recipes equal in these fields are the same simulation.
+SIMULATED_FIELDS = ("cable", "tension_factor", "stay", "wind", "sensor", "settings", "modes")
+
+
+@pytest.fixture(scope="session")
+def calm_record():
+    """20 minutes of the calm preset, simulated once per session: (recipe, stay, result).
+    The load_cell preset's accelerometer and wind are the calm one's (its load cell is
+    written from the result with its own noise stream), so its tests start from this
+    too (they check that the two recipes simulate the same fields)."""
+    from cable_gallop_ros.vibration_bags import preset_recipe, simulate_recipe
+
+    recipe = preset_recipe("calm", duration=1200.0)
+    stay, result = simulate_recipe(recipe)
+    return recipe, stay, result
+
+
 @pytest.fixture()
 def probe(ros_env, request):
     """A probe node (ros_helpers.Probe) on the module's private graph (its ``ros_env``

@@ -20,7 +20,6 @@ from cable_gallop_ros.vibration.tension import tensions
 from cable_gallop_ros.vibration_analysis import identify_bag, summary_text
 from cable_gallop_ros.vibration_bags import (
     preset_recipe,
-    simulate_recipe,
     stay_config,
     write_vibration_bag,
 )
@@ -30,11 +29,15 @@ CABLE = "package://cable_gallop_ros/config/cables/seed_2c.yaml"
 
 
 @pytest.fixture(scope="module")
-def bags(tmp_path_factory) -> dict[str, Path]:
-    """The 20-minute record written twice from one simulation: a healthy load cell, and one
-    reading 10 % high (its gain 1.1)."""
+def bags(tmp_path_factory, calm_record) -> dict[str, Path]:
+    """The 20-minute record written twice from one simulation (conftest's calm record: the
+    load_cell preset simulates the calm one's stay, wind and sensor): a healthy load cell,
+    and one reading 10 % high (its gain 1.1)."""
+    from conftest import SIMULATED_FIELDS
+
     recipe = preset_recipe("load_cell", duration=1200.0)
-    _, result = simulate_recipe(recipe)
+    calm, _, result = calm_record
+    assert all(getattr(recipe, f) == getattr(calm, f) for f in SIMULATED_FIELDS)
     folder = tmp_path_factory.mktemp("load_cell")
     out = {"healthy": folder / "healthy.mcap", "offset": folder / "offset.mcap"}
     write_vibration_bag(out["healthy"], recipe, result=result)

@@ -102,18 +102,18 @@ def test_two_stays_on_one_accelerometer_topic_are_a_one_line_error(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def two_sensors(tmp_path_factory):
+def two_sensors(tmp_path_factory, calm_record):
     """20 minutes of the calm preset seen by two sensors (s/l 0.2 and 0.35, the second
-    with its y and z axes on a3 and -a2): the simulations, the stay and their bag."""
+    with its y and z axes on a3 and -a2): the simulations, the stay and their bag. The
+    first is conftest's calm record (simulated once per session)."""
     from cable_gallop_ros.vibration.simulate import AccelerometerSpec
-    from cable_gallop_ros.vibration_bags import preset_recipe, simulate_recipe, write_vibration_bag
+    from cable_gallop_ros.vibration_bags import simulate_recipe, write_vibration_bag
 
-    recipe = preset_recipe("calm", duration=1200.0)
+    recipe, stay, first_result = calm_record
     second = dataclasses.replace(recipe, sensor=dataclasses.replace(
         recipe.sensor, position=SECOND["position"],
         axis_map=tuple(SECOND["axis_map"].split(","))))
     assert isinstance(second.sensor, AccelerometerSpec)
-    stay, first_result = simulate_recipe(recipe)
     _, second_result = simulate_recipe(second)
     bag = tmp_path_factory.mktemp("two") / "two.mcap"
     write_vibration_bag(bag, recipe, result=first_result,
