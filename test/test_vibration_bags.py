@@ -1,6 +1,7 @@
-"""The bundled vibration bags: size, content, recipe, and regeneration from the recipe."""
+"""The bundled vibration bags: size, content and recipe. (Their regeneration from the
+recipe: doc/bags.md's synth-vibration command, run by test_docs_commands.py, writes the
+calm bag's first minute and compares it with the bundled one message for message.)"""
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,6 @@ from cable_gallop_ros.vibration_bags import (
     METADATA_NAME,
     VIBRATION_PRESETS,
     read_vibration_bag,
-    simulate_recipe,
 )
 
 BAGS = Path(__file__).resolve().parent.parent / "bags"
@@ -53,19 +53,6 @@ def test_bag_is_small_valid_and_carries_its_recipe(name):
     assert frame == recipe.sensor.frame_id
     assert np.all(np.diff(stamps) == int(1e9 / recipe.sensor.rate))
     assert bag.undecodable == 0 and not bag.report.losses()
-
-
-def test_the_calm_bag_is_its_recipe_regenerated():
-    recipe = VIBRATION_PRESETS["calm"]
-    short = dataclasses.replace(recipe, wind=dataclasses.replace(recipe.wind, duration=60.0))
-    _, result = simulate_recipe(short)
-    bag = read_vibration_bag(BAGS / "vibration_calm.mcap")
-    stamps, readings, _ = bag.accel[recipe.accel_topic]
-    k = len(result.sample_times)
-    np.testing.assert_allclose(readings[:, :k], result.readings,
-                               atol=recipe.sensor.resolution)
-    speeds = bag.scalars["/wind/speed"][1][:len(result.wind_speed)]
-    np.testing.assert_allclose(speeds, result.wind_speed, atol=0.006)
 
 
 def test_the_load_cell_bag_is_the_calm_record_with_a_load_cell():
