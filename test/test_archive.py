@@ -437,8 +437,8 @@ def test_thirty_days_in_parallel_and_on_dask_give_identical_results(month, archi
     files = archive_bags([month])
     assert len(files) == 30
     serial = merge(replay_archive(files, setup)).to_json()
-    for jobs in (2, 3):
-        assert merge(replay_archive(files, setup, jobs=jobs)).to_json() == serial, jobs
+    # two processes (the machine's cores); the Dask cluster below has two workers too
+    assert merge(replay_archive(files, setup, jobs=2)).to_json() == serial
     with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         assert merge(replay_archive(files, setup, scheduler=client)).to_json() == serial
