@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,7 +71,7 @@ from .vibration.tension import (
     critical_speed_shift,
     tensions,
 )
-from .vibration_bags import SCALAR_TYPES, VibrationBag, read_vibration_bag
+from .vibration_bags import SCALAR_TYPES, VibrationBag, read_engine, read_vibration_bag
 
 NS_PER_S = 1_000_000_000
 DEFAULT_WINDOW = 10800.0  # s: three hours (doc/vibration.md: window lengths)
@@ -103,6 +104,7 @@ class BagIdentification:
         reason: why no window was analysed and what would give one ("" when some were).
         damping_flag: {label: why the combined damping is no physical damping ratio,
             or ""}.
+        engine: the bag's reader ("stream" or "vector"); read_s: its wall time [s].
     """
 
     bag: str
@@ -129,6 +131,8 @@ class BagIdentification:
     reason: str = ""
     damping_flag: dict[str, str] = field(default_factory=dict)
     load_cell: LoadCellResult | None = None
+    engine: str = ""
+    read_s: float = math.nan
 
     @property
     def trend(self) -> list[HealthResult]:
@@ -219,6 +223,7 @@ class BagIdentification:
                       "windows_withheld": dict(self.stats.windows_rejected)},
             "cost_per_window_s": float(np.mean(costs)) if costs else None,
             "load_cell": None if self.load_cell is None else self.load_cell.to_json(),
+            "engine": self.engine, "read_s": self.read_s,
         }
 
 
@@ -393,8 +398,8 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
                  speed_topic: str | None = None, direction_topic: str | None = None,
                  identification: IdentificationSettings | None = None,
                  limits: AcceptanceLimits | None = None, progress=None,
-                 load_cell_topic: str | None = None, load_cell_anchorage: str | None = None
-                 ) -> BagIdentification:
+                 load_cell_topic: str | None = None, load_cell_anchorage: str | None = None,
+                 engine: str = "auto") -> BagIdentification:
     """Identify the health of a stay from one accelerometer topic of a bag.
 
     Args:
@@ -418,12 +423,16 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
             the only one; none in the bag: no comparison).
         load_cell_anchorage: "lower" or "upper" (default: the bag's recipe, else lower).
             Its nominal rate is the recipe's, else the median rate of its stamps.
+        engine: the bag's reader, "stream", "vector" or "auto" (see
+            :func:`vibration_bags.read_vibration_bag`: the same results).
 
     Raises:
         BagError: unreadable bag, no or ambiguous Imu topic, unusable wind topics.
         InputError: missing sensor geometry, a window the record or rates cannot give.
     """
-    bag = read_vibration_bag(path)
+    started = time.perf_counter()
+    bag = read_vibration_bag(path, engine)
+    read_s = time.perf_counter() - started
     topic = choose_topic(bag, stay)
     if config is None:
         if bag.recipe is None:
@@ -459,6 +468,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     monitor = StayHealthMonitor(model, settings, WindHistory(record + settings.accumulator.step))
     results = _stream(monitor, stamps, readings, bag, wind_topics, progress)
     out = summarise(str(path), topic, wind_topics, monitor, results, bag)
+    out.engine, out.read_s = read_engine(engine), read_s
     if not results:
         out.reason = no_window_reason(monitor.stats, settings.accumulator,
                                       monitor.accumulator.run, int(stamps[0]))

@@ -47,6 +47,7 @@ from .bag.encoding import (
     encode_imu,
     encode_wrench_stamped,
 )
+from .bag.imu_arrays import ImuArrays, read_imu_arrays
 from .bag.reading import ReadReport, read_bag
 from .bag.writing import BagWriter
 from .config import CableConfig, load_cable
@@ -368,29 +369,47 @@ class VibrationBag:
 SCALAR_TYPES = (FLOAT64, "std_msgs/msg/Float32")
 
 
-def read_vibration_bag(path: str | Path) -> VibrationBag:
+READ_ENGINES = ("auto", "stream", "vector")
+
+
+def read_engine(engine: str) -> str:
+    """The reader ``engine`` stands for: "stream" or "vector" ("auto": the vector reader,
+    which reads every bag the stream reader does).
+
+    Raises:
+        InputError: an unknown engine.
+    """
+    if engine not in READ_ENGINES:
+        raise InputError(f"unknown engine {engine!r}; use {', '.join(READ_ENGINES)}")
+    return "stream" if engine == "stream" else "vector"
+
+
+def read_vibration_bag(path: str | Path, engine: str = "auto") -> VibrationBag:
     """Read every Imu topic, every WrenchStamped (load cell) topic and every scalar (wind)
     topic of a bag, damage tolerant: what does not decode is counted and skipped.
+
+    Args:
+        engine: "stream" (:func:`bag.reading.read_bag`, message by message), "vector"
+            (the Imu messages as arrays from whole chunks,
+            :func:`bag.imu_arrays.read_imu_arrays`) or "auto" (see :func:`read_engine`).
+            Both give the same VibrationBag.
 
     Raises:
         BagError: as :func:`bag.reading.read_bag` (missing, empty, not MCAP),
             or a recipe record that cannot be read.
+        InputError: an unknown engine.
     """
+    engine = read_engine(engine)
     report = ReadReport()
-    stamps: dict[str, list[int]] = {}
-    values: dict[str, list[tuple[float, float, float]]] = {}
-    frames: dict[str, str] = {}
     scalars: dict[str, tuple[list[int], list[float]]] = {}
     wrenches: dict[str, list[tuple[int, float, float, float]]] = {}
     bad = 0
-    for msg in read_bag(path, report):
+
+    def other(msg) -> None:
+        """A WrenchStamped or scalar message (others are not read)."""
+        nonlocal bad
         try:
-            if msg.type_name == IMU_TYPE:
-                imu = decode_imu(msg.data)
-                stamps.setdefault(msg.topic, []).append(imu.stamp_ns)
-                values.setdefault(msg.topic, []).append(imu.acceleration)
-                frames.setdefault(msg.topic, imu.frame_id)
-            elif msg.type_name == WRENCH_TYPE:
+            if msg.type_name == WRENCH_TYPE:
                 wrenches.setdefault(msg.topic, []).append(decode_wrench_force(msg.data))
             elif msg.type_name in SCALAR_TYPES:
                 value = decode_scalar(msg.data, msg.type_name)
@@ -399,6 +418,12 @@ def read_vibration_bag(path: str | Path) -> VibrationBag:
                 numbers.append(value)
         except BagError:
             bad += 1
+
+    if engine == "stream":
+        imu = _read_imu_stream(path, report, other)
+    else:
+        imu = read_imu_arrays(path, report, other)
+    bad += imu.undecodable
     recipe = None
     meta = report.metadata.get(METADATA_NAME)
     if meta and "recipe" in meta:
@@ -407,12 +432,35 @@ def read_vibration_bag(path: str | Path) -> VibrationBag:
         except (TypeError, KeyError, ValueError, AttributeError) as exc:
             raise BagError(f"{path}: the metadata record {METADATA_NAME} holds no usable "
                            f"recipe ({exc})") from None
-    accel = {topic: (np.array(stamps[topic], dtype=np.int64),
-                     np.array(values[topic], dtype=float).T.reshape(3, -1), frames[topic])
-             for topic in stamps}
+    accel = {topic: (imu.stamps[topic], imu.acceleration[topic], frame)
+             for topic, frame in imu.frames.items()}
     arrays = {topic: (np.array(t, dtype=np.int64), np.array(v, dtype=float))
               for topic, (t, v) in scalars.items()}
     forces = {topic: (np.array([r[0] for r in rows], dtype=np.int64),
                       np.array([r[1:] for r in rows], dtype=float).T.reshape(3, -1))
               for topic, rows in wrenches.items()}
     return VibrationBag(accel, forces, arrays, recipe, bad, report)
+
+
+def _read_imu_stream(path: str | Path, report: ReadReport, other) -> ImuArrays:
+    """:func:`bag.imu_arrays.read_imu_arrays` message by message (:func:`read_bag` and
+    :func:`decode_imu`): the reference the vector reader is held to."""
+    stamps: dict[str, list[int]] = {}
+    values: dict[str, list[tuple[float, float, float]]] = {}
+    frames: dict[str, str] = {}
+    bad = 0
+    for msg in read_bag(path, report):
+        if msg.type_name != IMU_TYPE:
+            other(msg)
+            continue
+        try:
+            imu = decode_imu(msg.data)
+        except BagError:
+            bad += 1
+            continue
+        stamps.setdefault(msg.topic, []).append(imu.stamp_ns)
+        values.setdefault(msg.topic, []).append(imu.acceleration)
+        frames.setdefault(msg.topic, imu.frame_id)
+    return ImuArrays({t: np.array(v, dtype=np.int64) for t, v in stamps.items()},
+                     {t: np.array(v, dtype=float).T.reshape(3, -1) for t, v in values.items()},
+                     frames, bad)

@@ -18,7 +18,7 @@ so a bag gives the same messages and the same losses through either reader
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +91,64 @@ def _run_dtype(record_size: int) -> np.dtype:
                      "itemsize": record_size})
 
 
+def chunk_items(buf: bytes, run_dtype: Callable[[int], np.dtype], min_run: int = 4) -> list:
+    """A chunk's items in order: ("run", structured array) for each run of at least
+    ``min_run`` consecutive message records of one size, viewed with ``run_dtype(record
+    size)`` (a dtype with the record head's ``opcode`` at byte 0 and ``length`` at 1), or
+    (opcode, fields) as :func:`.reading.chunk_records` gives them for every other record.
+
+    Raises what :func:`.reading.chunk_records` raises on the same damage.
+    """
+    items = []
+    position, end = 0, len(buf)
+    while position < end:
+        if end - position < 9:
+            list(chunk_records(buf[position:]))  # raises struct.error as reading does
+        opcode, length = RECORD_HEAD.unpack_from(buf, position)
+        size = 9 + length
+        last = position + (min_run - 1) * size  # a run's last record at the least
+        if (opcode == OP_MESSAGE and length >= 22 and last + size <= end
+                and RECORD_HEAD.unpack_from(buf, last) == (opcode, length)):
+            run = _run_at(buf, position, size, length, run_dtype(size), min_run)
+            if run is not None:
+                items.append(("run", run))
+                position += len(run) * size
+                continue
+        if opcode == OP_MESSAGE:
+            # As reading.chunk_records reads it (also a malformed short record).
+            if position + size > end:
+                raise ValueError("record runs past the end of its chunk")
+            channel_id, _, log_time, publish_time = MESSAGE_HEAD.unpack_from(
+                buf, position + 9)
+            items.append((OP_MESSAGE, (channel_id, log_time, publish_time,
+                                        buf[position + 31:position + size])))
+        else:
+            items.extend(chunk_records(buf[position:position + size]))
+        position += size
+    return items
+
+
+def _run_at(buf: bytes, position: int, size: int, length: int, dtype: np.dtype,
+            min_run: int):
+    """The longest run of message records of ``size`` bytes at ``position`` (None if
+    shorter than ``min_run`` records: those go the struct path)."""
+    available = (len(buf) - position) // size
+    look = _FIRST_LOOK
+    while True:
+        count = min(available, look)
+        view = np.frombuffer(buf, dtype=dtype, count=count, offset=position)
+        same = (view["opcode"] == OP_MESSAGE) & (view["length"] == length)
+        if not same.all():
+            count = int(np.argmin(same))
+            break
+        if count == available:
+            break
+        look *= 4
+    if count < min_run:
+        return None
+    return np.frombuffer(buf, dtype=dtype, count=count, offset=position)
+
+
 class _Parts:
     """Pieces of one block being assembled (arrays per run)."""
 
@@ -144,56 +202,8 @@ class _WindReader:
     # -- one chunk --------------------------------------------------------------
 
     def parse_chunk(self, buf: bytes) -> list:
-        """The chunk's items in order: ("run", structured array) or (opcode, fields).
-
-        Raises what :func:`.reading.chunk_records` raises on the same damage.
-        """
-        items = []
-        position, end = 0, len(buf)
-        while position < end:
-            if end - position < 9:
-                list(chunk_records(buf[position:]))  # raises struct.error as reading does
-            opcode, length = RECORD_HEAD.unpack_from(buf, position)
-            size = 9 + length
-            if opcode == OP_MESSAGE and length >= 22 and position + size <= end:
-                run = self._run_at(buf, position, size, length)
-                if run is not None:
-                    items.append(("run", run))
-                    position += len(run) * size
-                    continue
-            if opcode == OP_MESSAGE:
-                # As reading.chunk_records reads it (also a malformed short record).
-                if position + size > end:
-                    raise ValueError("record runs past the end of its chunk")
-                channel_id, _, log_time, publish_time = MESSAGE_HEAD.unpack_from(
-                    buf, position + 9)
-                items.append((OP_MESSAGE, (channel_id, log_time, publish_time,
-                                            buf[position + 31:position + size])))
-            else:
-                items.extend(chunk_records(buf[position:position + size]))
-            position += size
-        return items
-
-    @staticmethod
-    def _run_at(buf: bytes, position: int, size: int, length: int):
-        """The longest run of message records of ``size`` bytes at ``position`` (None if
-        shorter than 4 records: those go the struct path)."""
-        available = (len(buf) - position) // size
-        dtype = _run_dtype(size)
-        look = _FIRST_LOOK
-        while True:
-            count = min(available, look)
-            view = np.frombuffer(buf, dtype=dtype, count=count, offset=position)
-            same = (view["opcode"] == OP_MESSAGE) & (view["length"] == length)
-            if not same.all():
-                count = int(np.argmin(same))
-                break
-            if count == available:
-                break
-            look *= 4
-        if count < 4:
-            return None
-        return np.frombuffer(buf, dtype=dtype, count=count, offset=position)
+        """The chunk's items in order (see :func:`chunk_items`)."""
+        return chunk_items(buf, _run_dtype)
 
     def apply(self, items: list) -> None:
         """Use a parsed chunk: define channels, collect its wind messages."""

@@ -21,7 +21,12 @@ from ..model_file import load_model
 from ..package_data import resolve_path
 from ..precompute import config_from_model, require_uniform_wind
 from ..vibration_analysis import identify_bag, retune, summary_text
-from ..vibration_bags import VIBRATION_PRESETS, preset_recipe, write_vibration_bag
+from ..vibration_bags import (
+    READ_ENGINES,
+    VIBRATION_PRESETS,
+    preset_recipe,
+    write_vibration_bag,
+)
 from .common import CommandLineError, emit_json, finite_number, progress_printer
 from .figure_commands import figure_module
 
@@ -87,7 +92,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           speed_topic=args.speed_topic, direction_topic=args.direction_topic,
                           load_cell_topic=args.load_cell_topic,
                           load_cell_anchorage=args.load_cell_anchorage,
-                          progress=progress_printer("identify"))
+                          progress=progress_printer("identify"), engine=args.engine)
     if args.retuned_cable:
         retune(result, args.retuned_cable)
     if args.figures:
@@ -198,5 +203,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--design-speed", type=float, metavar="V",
                    help="also the damping demand for V_design [m/s] at the record's mean "
                    "wind direction and the measured structural damping's reserve over it")
+    p.add_argument("--engine", choices=READ_ENGINES, default="auto",
+                   help="the bag's reader: stream (message by message), vector (the "
+                   "accelerometers as arrays from whole chunks) or auto (vector); the same "
+                   "results")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_identify)
