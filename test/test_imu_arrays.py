@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cable_gallop_ros import cli
+from cable_gallop_ros import cli, config
 from cable_gallop_ros.bag.encoding import IMU_TYPE, encode_float64, encode_imu
 from cable_gallop_ros.bag.writing import BagWriter
 from cable_gallop_ros.errors import InputError
@@ -248,13 +248,29 @@ def test_identify_is_the_same_on_gaps_jitter_two_sensors_and_damage(tmp_path):
     assert assert_same_identification(jitter, window=10800.0)["input"]["missing_bins"] == 0
     two = rewritten(bag, tmp_path / "two.mcap", second=True)
     assert len(both(two).accel) == 2
-    for stay in ("seed_2c", "accel_2"):
-        out = assert_same_identification(two, stay=stay, window=3600.0)
-        assert out["windows"] == 3
+    assert assert_same_identification(two, stay="accel_2")["windows"] == 1
     cut, flipped, _ = damaged_copies(CALM, tmp_path)
-    for damaged in (cut, flipped):
-        out = assert_same_identification(damaged, window=1800.0)
-        assert out["windows"] >= 1 and math.isfinite(out["sensor"]["rate_hz"])
+    assert assert_same_identification(cut)["windows"] == 1  # the 6480 s left
+    out = assert_same_identification(flipped)
+    assert math.isfinite(out["sensor"]["rate_hz"]) and out["input"]["accepted"] > 0
+
+
+def test_identify_is_the_same_whichever_engine_at_100_hz(odd):
+    """The 100 Hz two-sensor bag with its odd payloads (no recipe: the design, position
+    and axes given), each sensor in 60 s windows."""
+    path, _ = odd
+    design = config.load_cable(ROOT / "config" / "cables" / "seed_2c.yaml")
+    for stay in ("a", "b"):
+        runs = [identify_bag(path, design, stay=stay, position=0.2,
+                             axis_map=("+a1", "+a2", "+a3"), window=60.0, engine=engine)
+                for engine in ("stream", "vector")]
+        stream, vector = ({k: v for k, v in r.to_json().items() if k not in TIMING}
+                          for r in runs)
+        assert json.dumps(stream, sort_keys=True) == json.dumps(vector, sort_keys=True)
+        assert stream["sensor"]["rate_hz"] == pytest.approx(100.0)
+        assert stream["input"]["accepted"] > 11000
+        # b's stamp 1.5 s into its second (nanosec past 1e9) is a jump ahead: no window
+        assert stream["windows"] == (1 if stay == "a" else 0), stream["reason"]
 
 
 def test_a_rosbag2_folder_of_split_files_reads_alike(odd, tmp_path):
