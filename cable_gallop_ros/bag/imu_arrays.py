@@ -198,8 +198,8 @@ class _ImuReader:
         if not len(run):
             return
         times = run["log_time"].astype(np.int64)
-        previous = np.concatenate(([self.last_time], times[:-1]))
-        report.non_monotonic += int(np.count_nonzero(times < previous))
+        report.non_monotonic += (int(times[0]) < self.last_time) + int(
+            np.count_nonzero(times[1:] < times[:-1]))
         self.last_time = int(times[-1])
         report.messages += len(run)
         imu = code >= 0
@@ -214,13 +214,20 @@ class _ImuReader:
         stamps, acceleration, ok = self._decode(run)
         if not ok.all():
             code = np.where(ok, code, _OTHER)
-        present, first = np.unique(code, return_index=True)
-        for topic_code in present[np.argsort(first)].tolist():
+        if code[0] == code[-1] and (code == code[0]).all():
+            order = [int(code[0])]  # the usual run: one sensor, every payload decoded
+        else:
+            present, first = np.unique(code, return_index=True)
+            order = present[np.argsort(first)].tolist()
+        for topic_code in order:
             if topic_code < 0:
                 continue
             mine = code == topic_code
             self._flush(topic_code)
-            self.parts[topic_code].append((stamps[mine], acceleration[mine]))
+            if len(order) == 1:
+                self.parts[topic_code].append((stamps, acceleration))
+            else:
+                self.parts[topic_code].append((stamps[mine], acceleration[mine]))
             topic = self.topics[topic_code]
             if topic not in self.frames:
                 k = int(np.argmax(mine))
