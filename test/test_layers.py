@@ -56,7 +56,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     ("session", ["status", "session", "stays"]),
     # bags (MCAP without ROS), the one recorder, the synthetic bags
     ("bags", ["bag.writing", "bag.rosbag2", "bag.qos_overrides", "bag.whole_file", "bag.reading",
-              "bag.arrays",
+              "bag.arrays", "bag.imu_arrays",
               "bag.recovery", "interfaces", "recording", "wind_bags", "vibration_bags"]),
     # offline over bags: replay, archives, identification, figures
     ("offline", ["archive_stats", "replay", "replay.setup", "replay.results",
