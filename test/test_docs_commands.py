@@ -32,7 +32,7 @@ PAGES = [REPO / "README.md", *sorted((REPO / "doc").glob("*.md"))]
 #: What a scratch copy of the source tree holds.
 TREE = ("README.md", "LICENSE", "package.xml", "setup.py", "setup.cfg", "pyproject.toml",
         "MANIFEST.in", "resource", "config", "bags", "doc", "launch", "benchmarks",
-        "cable_gallop_ros", ".ci")
+        "cable_gallop_ros", ".ci", "test")  # test: a study script reads its synthetic records
 BLOCK_TIMEOUT = 600  # s
 #: Pages whose commands write figures into doc/figures (removed from their copy first).
 FIGURE_PAGES = ("validation.md", "vibration.md", "damping.md", "postcritical.md")
