@@ -220,3 +220,17 @@ def test_the_node_publishes_the_predicted_amplitude_and_replays_it_bit_for_bit(
             (m.log_time, m.data) for m in by_topic[topic]], topic
     node_changes = [c for a in alerts for c in a["changes"]]
     assert node_changes == summary.changes
+
+
+def test_a_table_of_part_of_the_quadrant_says_nothing_of_the_rest():
+    """A table built over 30-40 deg is nan outside those angles (never extrapolated:
+    a negative amplitude would read as "no cycle", a large one as ERROR), linear inside."""
+    full = branch_table()
+    part = dataclasses.replace(full, theta_reduced=np.radians([30.0, 40.0]))
+    got = part.lookup_many(np.radians([10.0, 30.0, 35.0, 40.0, 80.0]), 16.0)
+    inside = np.interp(16.0, SPEEDS, AMPLITUDES)
+    assert np.isnan(got[[0, 4]]).all() and np.allclose(got[1:4], inside)
+    single = dataclasses.replace(full, theta_reduced=np.radians([45.0]),
+                                 amplitude_ratio=full.amplitude_ratio[:1])
+    assert math.isnan(single.lookup(math.radians(50.0), 16.0))
+    assert single.lookup(math.radians(45.0), 16.0) == pytest.approx(inside)

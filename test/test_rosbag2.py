@@ -360,3 +360,18 @@ def test_record_refuses_before_ros_starts(tmp_path, args, words):
     (line,) = result.stderr.strip().splitlines()
     assert line.startswith("cable-gallop: error:") and words in line, line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", "taken"]
+
+
+def test_a_compressed_folder_lists_its_own_files_and_decompresses_when_read(tmp_path):
+    """The lists of a bag's files (what output checks and archives compare with) name the
+    .mcap.zstd files themselves; nothing is decompressed until a file is opened."""
+    from cable_gallop_ros.bag import whole_file
+    from cable_gallop_ros.bag.reading import bag_files
+
+    folder = tmp_path / "zipped"
+    meta = write_folder(folder, count=10, compression_mode="file", compression_format="zstd")
+    before = dict(whole_file._DECOMPRESSED)
+    assert bag_files(folder) == [folder / n for n in meta["relative_file_paths"]]
+    assert whole_file._DECOMPRESSED == before
+    assert len(list(read_bag(folder))) == 10
+    assert len(whole_file._DECOMPRESSED) == len(before) + len(meta["relative_file_paths"])

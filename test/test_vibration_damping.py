@@ -227,3 +227,20 @@ def test_the_simulator_study_on_one_short_record():
     assert abs(z) <= 3.0, z
     rows = {row[0]: row for row in study.mode_rows(result)}
     assert rows["w1"][2] == 1 and math.isclose(rows["w1"][1], 100 * result.truth["w1"])
+
+
+def test_a_model_order_never_exceeds_what_the_block_rows_hold():
+    """One direction at 1 Hz has 32 block rows: its orders stop at 31 x 1 (an order above
+    would repeat the model of order 31 and count as stable at every order); two
+    directions keep the orders up to max_order."""
+    modes = stay_modes({"v1": 0.1673, "w1": 0.0847}, 0.01)
+    a2, a3 = record(7, modes, 3600.0, 1.0)
+    y = idm.detrended(np.vstack([a2, a3]))
+    rows = 32
+    sums, counts = idm.correlation_sums(y, None, 2 * rows, 8)
+    settings = idm.IdentificationSettings()
+    one = idm.ssi_cov(sums.sum(0)[:, :1, :1] / counts.sum(0)[:, None, None], rows, 1.0,
+                      settings)
+    both = idm.ssi_cov(sums.sum(0) / counts.sum(0)[:, None, None], rows, 1.0, settings)
+    assert len(one.orders) and one.orders.max() <= rows - 1
+    assert both.orders.max() > rows - 1

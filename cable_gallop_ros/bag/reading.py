@@ -374,7 +374,7 @@ def _rosbag2_files(folder: Path) -> list[Path]:
         if path in listed:  # read once per listing: 20 000 listings took 34 s
             raise BagError(f"{meta_path}: relative_file_paths lists {shown(name)} twice")
         listed.add(path)
-        files.append(decompressed(path) if whole_files and path.suffix == ".zstd" else path)
+        files.append(path)  # a .mcap.zstd is decompressed when opened (_content)
     return files
 
 
@@ -417,22 +417,31 @@ def check_bag(path: str | Path) -> None:
         _open_bag(file).close()
 
 
+def _content(path: Path) -> Path:
+    """The MCAP file holding the bag file ``path``: itself, or for a file rosbag2
+    compressed whole (``.zstd``) its decompressed copy (:mod:`.whole_file`), made when it
+    is first opened; the lists of a bag's files name the original."""
+    return decompressed(path) if path.suffix == ".zstd" else path
+
+
 def _open_bag(path: Path):
     try:
-        size = path.stat().st_size
+        path.stat()
     except FileNotFoundError:
         raise BagMissingError(f"bag not found: {_short(path)}") from None
     except OSError as exc:
         raise BagMissingError(f"cannot read bag {_short(path)}: {exc.strerror}") from None
+    original, path = path, _content(path)
+    size = path.stat().st_size
     if size == 0:
-        raise BagError(f"{path} is empty (0 bytes): not an MCAP bag")
+        raise BagError(f"{original} is empty (0 bytes): not an MCAP bag")
     try:
         stream = open(path, "rb")  # noqa: SIM115 (closed by the caller)
     except OSError as exc:
-        raise BagMissingError(f"cannot read bag {path}: {exc.strerror}") from None
+        raise BagMissingError(f"cannot read bag {original}: {exc.strerror}") from None
     if stream.read(8) != _MAGIC:
         stream.close()
-        raise BagError(f"{path} is not an MCAP file (no MCAP magic at its start)")
+        raise BagError(f"{original} is not an MCAP file (no MCAP magic at its start)")
     stream.seek(0)
     return stream
 
@@ -494,7 +503,7 @@ def read_bag(path: str | Path, report: ReadReport | None = None,
 
 def bag_size(path: str | Path) -> int:
     """Bytes of all the files of a bag (what ``ReadReport.bytes_read`` counts up to)."""
-    return sum(file.stat().st_size for file in bag_files(path))
+    return sum(_content(file).stat().st_size for file in bag_files(path))
 
 
 def bag_topics(path: str | Path) -> dict[str, str]:
@@ -712,7 +721,7 @@ def scan_bag(path: str | Path, report: ReadReport) -> Iterator[FileScan]:
         scan = FileScan(file, report, f"{file.name}: " if len(files) > 1 else "", base)
         yield scan
         complete += scan.complete
-        base += file.stat().st_size
+        base += _content(file).stat().st_size
     report.summary = complete == len(files)
 
 

@@ -35,7 +35,11 @@ def decompressed(path: Path) -> Path:
     key = (path, info.st_size, info.st_mtime_ns)
     if key in _DECOMPRESSED:
         return _DECOMPRESSED[key]
-    folder = Path(tempfile.mkdtemp(prefix="cable_gallop_zstd_"))
+    try:
+        folder = Path(tempfile.mkdtemp(prefix="cable_gallop_zstd_"))
+    except OSError as exc:
+        raise BagError(f"{shown(str(path))}: no temporary folder to decompress it into "
+                       f"({exc.strerror})") from None
     atexit.register(shutil.rmtree, folder, True)
     target = folder / path.stem  # DIR_0.mcap.zstd -> DIR_0.mcap
     room = shutil.disk_usage(folder).free - _SPARE_BYTES
@@ -52,6 +56,10 @@ def decompressed(path: Path) -> Path:
     except zstandard.ZstdError as exc:
         shutil.rmtree(folder, True)
         raise BagError(f"{shown(str(path))} is not a zstd-compressed file ({exc})") from None
+    except OSError as exc:  # the bag unreadable, or the temporary disk full or read-only
+        shutil.rmtree(folder, True)
+        raise BagError(f"{shown(str(path))}: cannot decompress it into {folder.parent} "
+                       f"({exc.strerror})") from None
     except BaseException:
         shutil.rmtree(folder, True)
         raise

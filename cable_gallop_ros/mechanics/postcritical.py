@@ -317,7 +317,8 @@ class AmplitudeTable:
 
     def lookup(self, theta: float, speed: float) -> float:
         """Amplitude / b [-] at any wind angle theta [rad] (folded) and V [m/s]: linear in
-        both between the table's nodes, nan outside the speeds or next to a nan."""
+        both between the table's nodes, nan outside its speeds or angles (a table of part
+        of the quadrant says nothing of the rest) or next to a nan."""
         return float(self.lookup_many(np.array([theta], dtype=float), speed)[0])
 
     def lookup_many(self, theta: np.ndarray, speed: float) -> np.ndarray:
@@ -328,16 +329,18 @@ class AmplitudeTable:
         t = np.asarray(fold_theta(np.asarray(theta, dtype=float)), dtype=float)
         if not self.speeds[0] <= speed <= self.speeds[-1]:
             return np.full(t.shape, math.nan)
+        slack = 1e-9  # rad: a table's end angle read back from its file
+        outside = (t < self.theta_reduced[0] - slack) | (t > self.theta_reduced[-1] + slack)
         j = int(np.clip(np.searchsorted(self.speeds, speed) - 1, 0, len(self.speeds) - 2))
         v0, v1 = self.speeds[j], self.speeds[j + 1]
         r = 0.0 if v1 == v0 else (speed - v0) / (v1 - v0)
         at_speed = (1.0 - r) * self.amplitude_ratio[:, j] + r * self.amplitude_ratio[:, j + 1]
         if len(self.theta_reduced) == 1:
-            return np.full(t.shape, at_speed[0])
+            return np.where(outside, math.nan, at_speed[0])
         i = np.clip(np.searchsorted(self.theta_reduced, t) - 1, 0, len(self.theta_reduced) - 2)
         a, b = self.theta_reduced[i], self.theta_reduced[i + 1]
-        u = np.where(b == a, 0.0, (t - a) / np.where(b == a, 1.0, b - a))
-        return (1.0 - u) * at_speed[i] + u * at_speed[i + 1]
+        u = np.clip(np.where(b == a, 0.0, (t - a) / np.where(b == a, 1.0, b - a)), 0.0, 1.0)
+        return np.where(outside, math.nan, (1.0 - u) * at_speed[i] + u * at_speed[i + 1])
 
 
 def build_amplitude_table(model: NonlinearModel, problems: Sequence[DirectionProblem],

@@ -422,7 +422,10 @@ def ssi_cov(correlations: np.ndarray, rows: int, rate: float,
     u, s = toeplitz_svd(correlations, rows)
     kept: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
     previous = None
-    for order in range(4, settings.max_order + 1, 2):
+    # an order above the Toeplitz matrix's rank less one block row repeats the last model
+    # (one direction alone at 1 Hz: 32 rows), which would count as stable at every order
+    top = min(settings.max_order, channels * (rows - 1))
+    for order in range(4, top + 1, 2):
         f, z, shape = state_poles(u, s, channels, order, rate)
         if previous is not None and len(f) and len(previous[0]):
             pf, pz, pshape = previous
@@ -561,14 +564,17 @@ def identify_modes(in_plane: np.ndarray, out_of_plane: np.ndarray, rate: float,
                                           "3 needed)"))
             continue
         # a partial model is held to the whole window's rule: a pole stable in three orders
-        parts = np.array([(f, z) if n >= 3 else (math.nan, math.nan)
-                          for f, z, n in (pick(p, frequency, band, tolerance)
-                                          for p in partial)])
+        parts = np.array([(f, z) if held >= 3 else (math.nan, math.nan)
+                          for f, z, held in (pick(p, frequency, band, tolerance)
+                                             for p in partial)])
         f_sigma = _jackknife(frequency, parts[:, 0])
         z_sigma = _jackknife(zeta, parts[:, 1])
         # no estimator beats an efficient one (see the module doc)
-        z_sigma = max(z_sigma, math.sqrt(abs(zeta) / (2.0 * math.pi * frequency * duration)))
-        f_sigma = max(f_sigma, math.sqrt(abs(zeta) * frequency / (2.0 * math.pi * duration)))
+        # (also where too few partials held the pole for a jackknife: nan)
+        z_floor = math.sqrt(abs(zeta) / (2.0 * math.pi * frequency * duration))
+        f_floor = math.sqrt(abs(zeta) * frequency / (2.0 * math.pi * duration))
+        z_sigma = max(z_sigma, z_floor) if math.isfinite(z_sigma) else z_floor
+        f_sigma = max(f_sigma, f_floor) if math.isfinite(f_sigma) else f_floor
         out[label] = ModeEstimate(label, True, frequency, f_sigma, zeta, z_sigma, prominence,
                                   resolution, orders, groups=groups)
     return out
