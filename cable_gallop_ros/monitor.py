@@ -404,7 +404,7 @@ def next_level_predicted(previous: Level, utilization: float, above_window: bool
 
     ERROR where the linear onset is passed (utilisation >= 1) or the amplitude exceeds
     ``limit`` / b; above a closed window WARN while a stable cycle coexists (amplitude >
-    0), otherwise the utilisation's rule (OK far from the window); below the onset a
+    0), OK when none does (the table, not the utilisation, decides there); below the onset a
     stable cycle that coexists with the cable at rest (a subcritical branch) is WARN, and
     a stay that was ERROR stays ERROR as long as one does: falling, the cable stays on
     its cycle until the wind is below the cycle's lowest speed.
@@ -419,9 +419,10 @@ def _predicted_codes(previous, utilization, above_window, amplitude, limit, warn
     numpy array of stays alike, like :func:`_level_codes`)."""
     known = (amplitude == amplitude) * 1  # not nan
     cycle = (amplitude > 0.0) * 1
-    # Above a closed window the table decides whether anything still moves.
-    above = above_window * (1 - known * (1 - cycle))
-    codes = _level_codes(previous, utilization, above, warn, band)
+    # Above a closed window the table alone decides (a cycle: WARN, none: OK); elsewhere
+    # the linear rule, raised by the amplitude.
+    decided = above_window * known
+    codes = _level_codes(previous, utilization, above_window, warn, band) * (1 - decided)
     held = cycle * (1 - above_window * 1) * (previous == Level.ERROR)
     raised = cycle + (((amplitude > limit) * 1 + held) > 0) * 1
     return codes + (raised > codes) * (raised - codes)

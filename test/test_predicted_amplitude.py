@@ -81,10 +81,12 @@ def table_model_path(seed_model, tmp_path_factory):
     (Level.OK, 0.5, True, 0.3, Level.WARN),          # above it with a coexisting cycle
     (Level.ERROR, 0.5, True, 0.3, Level.WARN),       # ... which is not held as ERROR
     (Level.OK, 0.5, True, 0.7, Level.ERROR),         # ... unless it exceeds the limit
-    (Level.OK, 0.9, True, 0.0, Level.WARN),          # near the window's top: the u rule
+    (Level.OK, 0.9, True, 0.0, Level.OK),            # near the window's top: the table
+    (Level.WARN, 0.9, True, 0.0, Level.OK),          # ... decides above it
     (Level.STALE, 0.5, False, 0.3, Level.WARN),
 ], ids=["onset", "large-cycle", "small-cycle", "held", "released", "above-still",
-        "above-cycle", "above-not-held", "above-large", "above-near-top", "from-stale"])
+        "above-cycle", "above-not-held", "above-large", "above-near-top",
+        "above-near-top-falling", "from-stale"])
 def test_the_rule(previous, utilization, above, amplitude, expected):
     got = next_level_predicted(previous, utilization, above, amplitude, LIMIT, WARN, BAND)
     assert got == expected
