@@ -236,3 +236,19 @@ def test_a_table_of_part_of_the_quadrant_says_nothing_of_the_rest():
                                  amplitude_ratio=full.amplitude_ratio[:1])
     assert math.isnan(single.lookup(math.radians(50.0), 16.0))
     assert single.lookup(math.radians(45.0), 16.0) == pytest.approx(inside)
+
+
+def test_the_scalar_lookup_is_the_array_lookup_bit_for_bit():
+    """The monitor's one-by-one path (lookup, plain floats) and its batch path
+    (lookup_many) give the same amplitude to the bit, inside and outside the table."""
+    rng = np.random.default_rng(1)
+    thetas, speeds = rng.uniform(-7.0, 7.0, 2000), rng.uniform(-1.0, 45.0, 2000)
+    full = branch_table()
+    part = dataclasses.replace(full, theta_reduced=np.radians([30.0, 40.0]),
+                               amplitude_ratio=np.vstack([AMPLITUDES, 2.0 * AMPLITUDES]))
+    for table in (full, part):
+        scalar = np.array([table.lookup(t, v) for t, v in zip(thetas, speeds)])
+        batch = np.array([table.lookup_many(np.array([t]), v)[0]
+                          for t, v in zip(thetas, speeds)])
+        assert np.isfinite(scalar).any() and np.isnan(scalar).any()
+        assert np.array_equal(scalar, batch, equal_nan=True)

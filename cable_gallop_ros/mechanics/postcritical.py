@@ -19,6 +19,7 @@ the branches.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Sequence
@@ -287,6 +288,9 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
                              branches, time.perf_counter() - started)
 
 
+_ANGLE_SLACK = 1e-9  # rad: a table's end angle read back from its file
+
+
 @dataclass(frozen=True)
 class AmplitudeTable:
     """Predicted cycle amplitude over reduced wind angle and speed (for a model file).
@@ -318,8 +322,30 @@ class AmplitudeTable:
     def lookup(self, theta: float, speed: float) -> float:
         """Amplitude / b [-] at any wind angle theta [rad] (folded) and V [m/s]: linear in
         both between the table's nodes, nan outside its speeds or angles (a table of part
-        of the quadrant says nothing of the rest) or next to a nan."""
-        return float(self.lookup_many(np.array([theta], dtype=float), speed)[0])
+        of the quadrant says nothing of the rest) or next to a nan.
+
+        The arithmetic of :meth:`lookup_many` in plain floats: the monitor calls this per
+        stay and sample, where numpy's per-call cost was six times the work."""
+        from .direction_table import fold_theta
+
+        t, angles, speeds = float(fold_theta(theta)), self.theta_reduced, self.speeds
+        if not (speeds[0] <= speed <= speeds[-1]
+                and angles[0] - _ANGLE_SLACK <= t <= angles[-1] + _ANGLE_SLACK):
+            return math.nan
+        j = min(max(bisect.bisect_left(speeds, speed) - 1, 0), len(speeds) - 2)
+        v0, v1 = float(speeds[j]), float(speeds[j + 1])
+        r = 0.0 if v1 == v0 else (speed - v0) / (v1 - v0)
+        rows = self.amplitude_ratio
+
+        def at_speed(row: int) -> float:
+            return (1.0 - r) * float(rows[row, j]) + r * float(rows[row, j + 1])
+
+        if len(angles) == 1:
+            return at_speed(0)
+        i = min(max(bisect.bisect_left(angles, t) - 1, 0), len(angles) - 2)
+        a, b = float(angles[i]), float(angles[i + 1])
+        u = 0.0 if b == a else min(max((t - a) / (b - a), 0.0), 1.0)
+        return (1.0 - u) * at_speed(i) + u * at_speed(i + 1)
 
     def lookup_many(self, theta: np.ndarray, speed: float) -> np.ndarray:
         """:meth:`lookup` of every angle of ``theta`` [rad] at one V [m/s] (the monitor's
@@ -329,8 +355,8 @@ class AmplitudeTable:
         t = np.asarray(fold_theta(np.asarray(theta, dtype=float)), dtype=float)
         if not self.speeds[0] <= speed <= self.speeds[-1]:
             return np.full(t.shape, math.nan)
-        slack = 1e-9  # rad: a table's end angle read back from its file
-        outside = (t < self.theta_reduced[0] - slack) | (t > self.theta_reduced[-1] + slack)
+        outside = ((t < self.theta_reduced[0] - _ANGLE_SLACK)
+                   | (t > self.theta_reduced[-1] + _ANGLE_SLACK))
         j = int(np.clip(np.searchsorted(self.speeds, speed) - 1, 0, len(self.speeds) - 2))
         v0, v1 = self.speeds[j], self.speeds[j + 1]
         r = 0.0 if v1 == v0 else (speed - v0) / (v1 - v0)
