@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from .bag import BagError
-from .bag.encoding import INFINITE_DURATION, qos_profile, qos_profiles_yaml
+from .bag.encoding import INFINITE_DURATION, qos_profile
 from .bag.rosbag2 import Rosbag2Writer, Topic
 from .bag.writing import BagWriter
 from .interfaces import InterfaceError, message_definition
@@ -98,12 +98,12 @@ class _FileSink:
     def __init__(self, path, flush_interval: float) -> None:
         self._writer = BagWriter(path, flush_interval=flush_interval, create="new")
         self._channels: dict[str, int] = {}
+        self.file_paths = [Path(path)]
 
     def add_topic(self, topic: Topic) -> None:
         self._channels[topic.name] = self._writer.channel(
             topic.name, topic.type, definition=topic.definition,
-            metadata={"offered_qos_profiles": qos_profiles_yaml(topic.offered_qos_profiles),
-                      "topic_type_hash": topic.type_description_hash})
+            metadata=topic.channel_metadata())
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
         self._writer.write(self._channels[topic], t_ns, data)
@@ -283,7 +283,7 @@ def record_topics(path, topics: list[str] | None, duration: float | None = None,
         files = []
         if sink is not None:
             sink.close()
-            files = (sink.file_paths if isinstance(sink, Rosbag2Writer) else [Path(path)])
+            files = sink.file_paths
         node.destroy_node()
         if owns:
             rclpy.try_shutdown()

@@ -54,6 +54,11 @@ class Topic:
                 "offered_qos_profiles": list(self.offered_qos_profiles),
                 "type_description_hash": self.type_description_hash}
 
+    def channel_metadata(self) -> dict[str, str]:
+        """The MCAP channel's metadata as rosbag2_storage_mcap writes it."""
+        return {"offered_qos_profiles": qos_profiles_yaml(self.offered_qos_profiles),
+                "topic_type_hash": self.type_description_hash}
+
 
 @dataclass
 class _File:
@@ -208,7 +213,6 @@ class Rosbag2Writer:
         self._topics: dict[str, Topic] = {}
         self._channels: dict[str, int] = {}
         self._state = _State()
-        self._first = True
         self._writer: BagWriter | None = None
         self.closed = False
         # The first file is listed before its opening record (SequentialWriter::open calls
@@ -272,9 +276,7 @@ class Rosbag2Writer:
     def _register(self, topic: Topic) -> None:
         self._channels[topic.name] = self._writer.channel(
             topic.name, topic.type, definition=topic.definition,
-            encoding=topic.definition_encoding,
-            metadata={"offered_qos_profiles": qos_profiles_yaml(topic.offered_qos_profiles),
-                      "topic_type_hash": topic.type_description_hash})
+            encoding=topic.definition_encoding, metadata=topic.channel_metadata())
 
     def add_topic(self, topic: Topic) -> None:
         """Register a topic (in every file from now on, as rosbag2 re-creates its topics
@@ -290,9 +292,6 @@ class Rosbag2Writer:
         if topic not in self._topics:
             raise BagError(f"topic {topic} was not added before its first message")
         state = self._state
-        if self._first:
-            state.starting_time = log_time_ns
-            self._first = False
         if self._should_split(log_time_ns):
             self._split()
             state.files[-1].starting_time = log_time_ns
