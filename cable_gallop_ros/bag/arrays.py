@@ -177,7 +177,48 @@ class _Parts:
         return block
 
 
-class _WindReader:
+class ChunkConsumer:
+    """What a bulk reader does with a file (:meth:`start`) and with the parsed items of
+    its chunks (:meth:`apply`, :func:`chunk_items`): the channels and schemas go to the
+    :class:`FileScan`, the messages to the reader's :meth:`_run` (a run of equal records)
+    and :meth:`_single`; :meth:`_define` says what a channel is to the reader."""
+
+    scan: FileScan
+    code: np.ndarray  # per channel id: the reader's code, _UNKNOWN before its definition
+
+    def start(self, scan: FileScan) -> None:
+        """Read the file of ``scan`` next (channel ids are the file's own)."""
+        self.scan = scan
+        self.code[:] = _UNKNOWN
+        for channel_id, (topic, type_name) in scan.channels.items():
+            self._define(channel_id, topic, type_name)
+
+    def apply(self, items: list) -> None:
+        """Use a parsed chunk: define channels, take its messages."""
+        for kind, fields in items:
+            if kind == "run":
+                self.scan.found_messages += len(fields)
+                self._run(fields)
+            elif kind == OP_MESSAGE:
+                self.scan.found_messages += 1
+                self._single(*fields)
+            elif kind == OP_CHANNEL:
+                topic, type_name = self.scan.define_channel(*fields)
+                self._define(fields[0], topic, type_name)
+            elif kind == OP_SCHEMA:
+                self.scan.define_schema(*fields)
+
+    def _define(self, channel_id: int, topic: str, type_name: str) -> None:
+        raise NotImplementedError
+
+    def _run(self, run: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _single(self, channel_id: int, log_time: int, publish_time: int, data) -> None:
+        raise NotImplementedError
+
+
+class _WindReader(ChunkConsumer):
     """State of one bulk read: the file's channels, the report and the block in progress."""
 
     def __init__(self, report: ReadReport, topics: dict[str, tuple[int, str]]) -> None:
@@ -189,14 +230,7 @@ class _WindReader:
         self.last_time = -1  # carried across the files of a bag, as read_bag does
         self.parts = _Parts()
 
-    def start(self, scan: FileScan) -> None:
-        """Read the file of ``scan`` next (channel ids are the file's own)."""
-        self.scan = scan
-        self.code[:] = _UNKNOWN
-        for channel_id, (topic, _) in scan.channels.items():
-            self._define(channel_id, topic)
-
-    def _define(self, channel_id: int, topic: str) -> None:
+    def _define(self, channel_id: int, topic: str, type_name: str) -> None:
         self.code[channel_id] = self.topics[topic][0] if topic in self.topics else _NOT_WANTED
 
     # -- one chunk --------------------------------------------------------------
@@ -205,22 +239,7 @@ class _WindReader:
         """The chunk's items in order (see :func:`chunk_items`)."""
         return chunk_items(buf, _run_dtype)
 
-    def apply(self, items: list) -> None:
-        """Use a parsed chunk: define channels, collect its wind messages."""
-        for kind, fields in items:
-            if kind == "run":
-                self.scan.found_messages += len(fields)
-                self._messages(fields)
-            elif kind == OP_MESSAGE:
-                self.scan.found_messages += 1
-                self._single_message(*fields)
-            elif kind == OP_CHANNEL:
-                topic, _ = self.scan.define_channel(*fields)
-                self._define(fields[0], topic)
-            elif kind == OP_SCHEMA:
-                self.scan.define_schema(*fields)
-
-    def _messages(self, run: np.ndarray) -> None:
+    def _run(self, run: np.ndarray) -> None:
         code = self.code[run["channel"]]
         known = code != _UNKNOWN
         self.report.orphaned += int(np.count_nonzero(~known))
@@ -267,14 +286,14 @@ class _WindReader:
         self.report.messages += len(times)
         self.parts.add(times, code.astype(np.int8), value, decoded)
 
-    def _single_message(self, channel_id: int, log_time: int, _publish: int, data) -> None:
+    def _single(self, channel_id: int, log_time: int, publish_time: int, data) -> None:
         """A message outside a run (struct path): the same rules, one at a time."""
         size = _MESSAGE_OVERHEAD + len(data)
         record = bytearray(size)
         record[0] = OP_MESSAGE
         struct.pack_into("<QHIQQ", record, 1, size - 9, channel_id, 0, log_time, 0)
         record[_MESSAGE_OVERHEAD:] = bytes(data)
-        self._messages(np.frombuffer(bytes(record), dtype=_run_dtype(size)))
+        self._run(np.frombuffer(bytes(record), dtype=_run_dtype(size)))
 
 def read_wind_blocks(path: str | Path, report: ReadReport, topics: dict[str, tuple[int, str]],
                      block_messages: int = 1 << 18) -> Iterator[WindBlock]:

@@ -28,13 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from . import BagError
-from .arrays import chunk_items
+from .arrays import ChunkConsumer, chunk_items
 from .encoding import IMU_TYPE, decode_imu
 from .reading import (
     FAR_FUTURE_NS,
-    OP_CHANNEL,
-    OP_MESSAGE,
-    OP_SCHEMA,
     BagMessage,
     FileScan,
     ReadReport,
@@ -106,7 +103,7 @@ class ImuArrays:
     undecodable: int = 0
 
 
-class _ImuReader:
+class _ImuReader(ChunkConsumer):
     """State of one bulk read: channel codes, the report and the arrays per topic."""
 
     def __init__(self, report: ReadReport, other: Callable[[BagMessage], None]) -> None:
@@ -122,13 +119,6 @@ class _ImuReader:
         self.undecodable = 0
         self.last_time = -1  # carried across the files of a bag, as read_bag does
 
-    def start(self, scan: FileScan) -> None:
-        """Read the file of ``scan`` next (channel ids are the file's own)."""
-        self.scan = scan
-        self.code[:] = _UNKNOWN
-        for channel_id, (topic, type_name) in scan.channels.items():
-            self._define(channel_id, topic, type_name)
-
     def _define(self, channel_id: int, topic: str, type_name: str) -> None:
         if type_name != IMU_TYPE:
             self.code[channel_id] = _OTHER
@@ -139,21 +129,6 @@ class _ImuReader:
             self.parts.append([])
             self.pending.append(([], []))
         self.code[channel_id] = self.index[topic]
-
-    def apply(self, items: list) -> None:
-        """Use a parsed chunk: define channels, decode its messages."""
-        for kind, fields in items:
-            if kind == "run":
-                self.scan.found_messages += len(fields)
-                self._run(fields)
-            elif kind == OP_MESSAGE:
-                self.scan.found_messages += 1
-                self._single(*fields)
-            elif kind == OP_CHANNEL:
-                topic, type_name = self.scan.define_channel(*fields)
-                self._define(fields[0], topic, type_name)
-            elif kind == OP_SCHEMA:
-                self.scan.define_schema(*fields)
 
     def _single(self, channel_id: int, log_time: int, publish_time: int, data) -> None:
         """A message outside a run: :func:`.reading.read_bag`'s rules, one at a time."""
