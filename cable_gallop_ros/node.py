@@ -460,10 +460,12 @@ class GallopMonitorNode(Node):
         if self._sim_time and t_ns <= 0:
             entry.no_clock += 1  # no time to log it at: /clock missing
             return
+        # A waiting speed joins the wind history first, and is recorded before this
+        # later input (the recording stays in log-time order).
+        self.session.resolve(t_ns)
         if self._recorder is not None:
             self._recorder.record_input(self._sensor_topics[entry.key], kind.message_type,
                                         data, t_ns)
-        self.session.resolve(t_ns)  # a waiting speed joins the wind history first
         try:
             sample = kind.decode(data)
         except BagError:
@@ -522,6 +524,10 @@ class GallopMonitorNode(Node):
         self._count_gap(role, info)
         self._transport[RECEIVED_SPEED if role == "speed" else RECEIVED_DIRECTION] += 1
         t_ns = self._now_ns()
+        # A speed waiting for the direction of its time is resolved by this later input
+        # (pairing.py) before the input is recorded: its update, stamped with the speed's
+        # time, comes first in the recording, which stays in log-time order.
+        self.session.resolve(t_ns)
         value = self._decode(topic, data, t_ns)
         if value is None:
             return

@@ -890,6 +890,52 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
     assert speeds[-2] < t_ns < speeds[-1] < last_ns
 
 
+def test_a_speed_resolved_by_a_later_input_is_recorded_before_that_input(
+        ros_env, model_path, tmp_path):
+    """A speed waiting for the direction of its time is paired by the next input of a
+    later time; its outputs carry the speed's time, so they are recorded before that
+    input (a later direction, or an accelerometer message even when it does not decode),
+    and the recording stays in log-time order."""
+    from rclpy.parameter import Parameter as RosParameter
+
+    from cable_gallop_ros import node as node_module
+    from cable_gallop_ros.bag.encoding import encode_float64
+    from cable_gallop_ros.bag.reading import ReadReport, read_bag
+
+    namespace = f"/order{os.getpid()}"
+    recording = tmp_path / "order.mcap"
+    overrides = [RosParameter("stay_names", value=["a"]), RosParameter("window", value=0.0),
+                 RosParameter("output_rate", value=0.0),
+                 RosParameter("record_path", value=str(recording)),
+                 RosParameter("stays.a.model_file", value=str(model_path)),
+                 RosParameter("stays.a.accelerometer.topic", value="a/accel")]
+    monitor = node_module.GallopMonitorNode(namespace=namespace, parameter_overrides=overrides)
+    speed_topic, direction_topic = monitor._speed_topic, monitor._direction_topic
+    (sensor, _), = monitor._sensor_subscriptions
+    try:
+        monitor._handle(direction_topic, encode_float64(DIRECTION), {})
+        monitor._handle(speed_topic, encode_float64(SPEED), {})  # waits: no direction of its time
+        assert monitor.monitor.stats.pairs == 0
+        monitor._handle(direction_topic, encode_float64(DIRECTION), {})  # resolves it
+        assert monitor.monitor.stats.pairs == 1
+        monitor._handle(speed_topic, encode_float64(SPEED + 1.0), {})
+        monitor._handle_sensor(sensor, b"\x00\x01\x00\x00")  # resolves it; undecodable
+        assert monitor.monitor.stats.pairs == 2 and sensor.malformed == 1
+    finally:
+        monitor.destroy_node()
+    report = ReadReport()
+    recorded = list(read_bag(recording, report))
+    assert report.non_monotonic == 0
+    topics = [m.topic.removeprefix(namespace + "/") for m in recorded]
+    inputs = [k for k, topic in enumerate(topics)
+              if topic in ("wind/speed", "wind/direction", "a/accel")]
+    margins = [k for k, topic in enumerate(topics) if topic == "a/margin"]
+    assert len(inputs) == 5 and len(margins) == 2
+    # each margin sits between its speed and the input that resolved it
+    assert inputs[1] < margins[0] < inputs[2] and inputs[3] < margins[1] < inputs[4]
+    assert recorded[margins[0]].log_time == recorded[inputs[1]].log_time
+
+
 def test_the_fleet_message_is_encoded_once_and_recorded_as_published(
         ros_env, model_path, tmp_path, monkeypatch):
     """Each fleet message is encoded once: the bytes the node publishes are the bytes its
