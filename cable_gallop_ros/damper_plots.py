@@ -1,5 +1,6 @@
 """Figures of the damper work: the universal curve with the model's points, the damping
-demand rose with a damper's damping, and the V_cr rose with and without a damper.
+demand rose with a damper's damping, the V_cr rose with and without a damper, and a
+record's measured structural damping window by window against the demand.
 
 Every function returns a matplotlib Figure built from the numbers it is given (computed
 by :mod:`damping_demand` and :mod:`damper_design`); :func:`plots.save` writes PNG and
@@ -25,6 +26,7 @@ from .mechanics.damper import universal_curve  # noqa: E402
 from .model_file import PrecomputedModel  # noqa: E402
 from .model_summary import symmetric_thetas  # noqa: E402
 from .plots import rose_curve  # noqa: E402
+from .vibration_analysis import BagIdentification  # noqa: E402
 
 MODE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
@@ -135,4 +137,41 @@ def figure_rose_with_damper(without: PrecomputedModel, with_damper: PrecomputedM
     ax.set_ylim(0.0, top)
     ax.set_title(title + "\nradius V [m/s], cut at 1.3 V_design")
     ax.legend(loc="lower left", bbox_to_anchor=(-0.15, -0.16), fontsize=8)
+    return fig
+
+
+def figure_reserve_timeline(result: BagIdentification, design_speed: float) -> Figure:
+    """Per mode, over the record (window middles, hours from the first window's start):
+    the measured structural damping of each window with its 1.96 sigma bar against the
+    window's damping demand for V_design ``design_speed`` [m/s] at its mean direction;
+    a window whose reserve is WARN is marked. Windows without a demand are left out."""
+    labels = result.stay.labels
+    fig, axes = plt.subplots(len(labels), 1, figsize=(11, 2.4 * len(labels)), sharex=True,
+                             squeeze=False)
+    fig.suptitle(f"Measured structural damping of {result.stay.config.name} against the "
+                 f"demand for V_design = {design_speed:g} m/s")
+    windows = [r for r in result.results if r.demand is not None and r.reserve is not None]
+    t0 = result.results[0].window.start_ns if result.results else 0
+    hours = np.array([(r.window.start_ns + r.window.end_ns) / 2 - t0 for r in windows]) / 3.6e12
+    for ax, label, colour in zip(axes[:, 0], labels, MODE_COLOURS):
+        modes = [r.reserve["by_mode"][label] for r in windows]
+        measured = np.array([m["structural"] is not None for m in modes], dtype=bool)
+        structural = np.array([m["structural"] if m["structural"] is not None else math.nan
+                               for m in modes])
+        sigma = np.array([m["sigma"] if m["sigma"] is not None else math.nan for m in modes])
+        demand = np.array([r.demand[label] for r in windows])
+        short = np.array([m["upper"] is not None and m["upper"] < 0.0 for m in modes],
+                         dtype=bool)
+        ax.errorbar(hours[measured], 100 * structural[measured],
+                    yerr=196 * sigma[measured], fmt="o", color=colour, capsize=2,
+                    label="measured structural (1.96 σ)")
+        ax.step(hours, 100 * demand, where="mid", color="black", label="demand")
+        if np.any(short):
+            ax.plot(hours[short], 100 * structural[short], "x", color="tab:red",
+                    markersize=9, label="reserve WARN")
+        ax.axhline(0.0, color="grey", linewidth=0.5)
+        ax.set_ylabel(f"{label}: ζ [%]")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    axes[-1, 0].set_xlabel("window middle [h from the first window's start]")
+    fig.tight_layout()
     return fig

@@ -456,8 +456,8 @@ def damping_reserve(measured: dict[str, float], sigma: dict[str, float],
     for label, need in demand.items():
         total, s = measured.get(label, math.nan), sigma.get(label, math.nan)
         structural = total - (model_total.get(label, math.nan) - installed[label])
-        reserve = structural - need
-        if not (math.isfinite(reserve) and math.isfinite(s)):
+        reserve = structural - need  # -inf where no damping suffices (an infinite demand)
+        if not (math.isfinite(structural) and math.isfinite(s)):
             by_mode[label] = {"structural": None, "sigma": None, "reserve": None,
                               "upper": None}
             continue

@@ -385,7 +385,8 @@ def rose_wind_from_csv(rows: dict[str, np.ndarray], stay: str):
 
 def replay_report_html(model: PrecomputedModel, summary, rows: dict[str, np.ndarray],
                        stay: str, archive=None,
-                       vibration: BagIdentification | None = None) -> str:
+                       vibration: BagIdentification | None = None,
+                       vibration_figures: list[tuple[str, Figure]] = ()) -> str:
     """The self-contained HTML replay report of one stay: summary table, timeline, rose,
     the cable health from vibration when the bag has an accelerometer, provenance.
 
@@ -397,6 +398,7 @@ def replay_report_html(model: PrecomputedModel, summary, rows: dict[str, np.ndar
         archive: optional :class:`archive.ArchiveSummary` of the bag: its statistics
             (exceedance by wind sector and speed, episodes, roses) are added.
         vibration: the identification of the bag's accelerometer, or None.
+        vibration_figures: further (title, figure) of its section (the damping reserve).
     """
     data = summary.to_json()
     mine = data["stays"][stay]
@@ -417,6 +419,10 @@ def replay_report_html(model: PrecomputedModel, summary, rows: dict[str, np.ndar
     table |= {f"rejected {k}": v for k, v in data["rejected"].items()}
     for k, loss in enumerate(data["losses"]):
         table[f"loss {k + 1}"] = loss
+    reserve = vibration.results[-1].reserve if vibration and vibration.results else None
+    if reserve is not None:
+        table["V_design [m/s]"] = vibration.settings.design_speed
+        table["damping reserve (latest window)"] = reserve["level"] or "no mode measured"
     figures = [("Timeline", figure_timeline(stay_rows, stay, data["changes"],
                                             start=summary.start_time)),
                ("Stability rose with the bag's wind",
@@ -435,7 +441,8 @@ def replay_report_html(model: PrecomputedModel, summary, rows: dict[str, np.ndar
     if vibration is not None:
         sections.append(("Cable health from vibration", report_table(vibration), [
             ("Measured against predicted damping", figure_vibration_damping(vibration)),
-            ("Frequencies and tension over time", figure_vibration_timeline(vibration))]))
+            ("Frequencies and tension over time", figure_vibration_timeline(vibration)),
+            *vibration_figures]))
     extra = "" if archive is None else archive_section_html(archive, stay)
     return report_html(f"Dry-galloping replay report: {stay}", table, figures, provenance,
                        sections, extra)

@@ -216,6 +216,7 @@ def vibration_status(stay: StayVibration, node_label: str, now_ns: int) -> Statu
     if troubles:
         out.merge_summary(WARN, ", ".join(troubles))
     out.add("level", stay.level.name)
+    _reserve_values(out, stay)
     if several:
         combined = None if stay.last is None else stay.last[0]
         out.add("accelerometers combined", "none" if combined is None
@@ -232,6 +233,32 @@ def vibration_status(stay: StayVibration, node_label: str, now_ns: int) -> Statu
         for key, value in stay.load_cell.status_values(now_ns):
             out.add(key, value)
     return out.status(status_name(node_label, f"{stay.name} {VIBRATION}"), stay.topic)
+
+
+def _reserve_values(out: _Builder, stay: StayVibration) -> None:
+    """The damping demand for V_design and the measured structural damping's reserve
+    against it, per mode, of the stay's latest window (a stay with a design speed)."""
+    design_speed = stay.sensors[0].monitor.settings.design_speed
+    if not design_speed > 0.0:
+        return
+    out.add("design speed [m/s]", _fmt(design_speed))
+    combined = None if stay.last is None else stay.last[0]
+    if combined is None or combined.demand is None:
+        out.add("damping reserve", "no window yet" if combined is None else
+                "not assessed (no wind direction, or no coefficient set there)")
+        return
+    reserve = combined.reserve
+    out.add("damping reserve", "not assessed (the model cannot assess the window's wind)"
+            if reserve is None else reserve["level"] or "no mode measured")
+    for label, need in combined.demand.items():
+        out.add(f"damping demand {label} [%]", _fmt(100.0 * need, 3))
+        m = None if reserve is None else reserve["by_mode"][label]
+        if m is None or m["structural"] is None:
+            out.add(f"damping reserve {label} [%]", "not measured")
+            continue
+        out.add(f"structural damping {label} [%]", _fmt(100.0 * m["structural"], 3))
+        out.add(f"damping reserve {label} [%]", _fmt(100.0 * m["reserve"], 3))
+        out.add(f"damping reserve upper {label} [%]", _fmt(100.0 * m["upper"], 3))
 
 
 def _sensor_values(out: _Builder, entry: StayHealth, prefix: str) -> None:

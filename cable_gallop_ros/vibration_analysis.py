@@ -399,7 +399,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
                  identification: IdentificationSettings | None = None,
                  limits: AcceptanceLimits | None = None, progress=None,
                  load_cell_topic: str | None = None, load_cell_anchorage: str | None = None,
-                 engine: str = "auto") -> BagIdentification:
+                 engine: str = "auto", design_speed: float = 0.0) -> BagIdentification:
     """Identify the health of a stay from one accelerometer topic of a bag.
 
     Args:
@@ -425,6 +425,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
             Its nominal rate is the recipe's, else the median rate of its stamps.
         engine: the bag's reader, "stream", "vector" or "auto" (see
             :func:`vibration_bags.read_vibration_bag`: the same results).
+        design_speed: V_design [m/s]: each window's damping demand and reserve (0: none).
 
     Raises:
         BagError: unreadable bag, no or ambiguous Imu topic, unusable wind topics.
@@ -458,7 +459,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
         accumulator=AccumulatorSettings(rate=rate, output_rate=output_rate, window=window,
                                         step=window if step is None else step),
         identification=identification or IdentificationSettings(),
-        limits=limits or AcceptanceLimits())
+        limits=limits or AcceptanceLimits(), design_speed=design_speed)
     if window > record + 1e-9:
         raise InputError(f"window {window:g} s is longer than the record ({record:g} s)")
     model = StayModel.build(config, modes)

@@ -28,6 +28,7 @@
           max_missing: 0.01          # largest fraction of interpolated bins
           rate_tolerance: 0.05       # largest relative deviation of the measured rate
           amplitude_limit_ratio: 0.5 # ERROR at 0.5 b zero-to-peak, WARN at 80 % of it
+          design_speed: 0.0          # m/s, V_design of the damping demand; 0 = none
           tension_tolerance: 0.05    # WARN beyond 5 % (and 2 sigma) from the design
         # The stay's load cell (its force beside the vibration tension; needs the
         # accelerometer, over whose windows it is averaged): topic "" = none.

@@ -31,7 +31,7 @@ TWO_SENSORS = """\
     stays:
       seed_2c:
         cable_file: package://cable_gallop_ros/config/cables/seed_2c.yaml
-        accelerometer: {topic: /seed_2c/accel, rate: 2.0}
+        accelerometer: {topic: /seed_2c/accel, rate: 2.0, design_speed: 25.0}
         accelerometer_2: {topic: /seed_2c/accel_2, rate: 2.0}
 """
 
@@ -287,6 +287,7 @@ def test_replay_of_one_bag(work):
                       work / "two_sensors.yaml", cwd=work)
     assert "health" not in storm and set(health["health"]["seed_2c"]["sensors"]) == {
         "accelerometer", "accelerometer_2"}
+    assert health["health"]["seed_2c"]["damping_reserve"]["level"] == "WARN"
     assert faults["rejected"] and ignored["ignored_topics"]
     check("`replay --json` of one bag", storm, faults, ignored, health)
     with open(work / "storm.csv", encoding="utf-8", newline="") as stream:

@@ -445,10 +445,13 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     from rclpy.serialization import deserialize_message
 
     bag = bag_slice(BAGS / "vibration_calm.mcap", tmp_path / "calm_20min.mcap", 0.0, 1200.0)
+    # With a design speed the stay falls short of (test_damping_reserve): its demand and
+    # reserve are published live as in the replay.
     params = vibration_params(tmp_path / "p.yaml", topic=f"{STAY}/accel", window=300.0,
-                              step=150.0)
+                              step=150.0, design_speed=25.0)
     # (1200 - 300) / 150 + 1 = 7 windows, less any the clock's start cost.
-    _, recording, live, replayed, _ = live_and_replayed(ros_env, tmp_path, bag, params, 6)
+    _, recording, live, replayed, alerts = live_and_replayed(ros_env, tmp_path, bag, params,
+                                                             6)
     # The node's /diagnostics carry the vibration status with its input counters.
     arrays = [deserialize_message(m.data, DiagnosticArray)
               for m in read_bag(recording, topics={"/diagnostics"})]
@@ -458,7 +461,18 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     assert int(values["accepted samples"]) > 2000 and values["windows dropped"] == "0"
     # Five-minute windows identify the in-plane modes (w1 at 0.085 Hz needs longer).
     assert {t for t in live if "/frequency/" in t}, sorted(live)
+    assert {t for t in live if "/damping_reserve/" in t}, sorted(live)
+    assert len(live[f"{recording_ns(live)}/{STAY}/damping_demand/w2"]) >= 6
+    assert values["damping reserve"] == "WARN" and "damping demand w2 [%]" in values
+    assert any(c["name"] == f"{STAY}/vibration" and c["to"] == "WARN"
+               and "not enough for V_design" in c["reason"] for a in alerts
+               for c in a["changes"])
     assert replayed == live  # every health value, bit for bit, at the same log times
+
+
+def recording_ns(messages: dict[str, list]) -> str:
+    """The node's namespace in the topics of ``messages``."""
+    return next(iter(messages)).split(f"/{STAY}/")[0]
 
 
 def _last_value(messages: dict[str, list], suffix: str) -> float:

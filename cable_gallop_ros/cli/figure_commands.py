@@ -121,11 +121,15 @@ def cmd_report(args: argparse.Namespace) -> int:
         summary, rows = replay_columns(bag, setup, ReplayOptions(
             speed_topic=args.speed_topic, direction_topic=args.direction_topic),
             progress_printer("replay"))
-        # scipy.signal and the identification cost ~0.9 s to import: only for a report
-        from ..vibration_analysis import report_identification
+        vibration, design_speed = _report_vibration(bag, model, args.params, summary, stay)
+        extra = []
+        if vibration is not None and design_speed > 0.0:
+            from ..damper_plots import figure_reserve_timeline
 
-        vibration = report_identification(bag, model, summary.ignored_topics, stay)
-        text = plots.replay_report_html(model, summary, rows, stay, archive, vibration)
+            extra.append(("Measured structural damping against the demand",
+                          figure_reserve_timeline(vibration, design_speed)))
+        text = plots.replay_report_html(model, summary, rows, stay, archive, vibration,
+                                        extra)
     else:
         archive_b = None if other is None else run_archive(args, other, "archive B")
         text = plots.archive_report_html(model, archive, stay, archive_b)
@@ -137,6 +141,35 @@ def cmd_report(args: argparse.Namespace) -> int:
     print(page)
     check_missing(args, *(s for s in (archive, archive_b) if s is not None))
     return 0
+
+
+def _report_vibration(bag, model, params_path: str | None, summary, stay: str):
+    """The report's identification of the stay's accelerometer and the design speed of its
+    damping demand: the accelerometer that ``--params`` gives the stay of that name (its
+    position, axis map and design speed; the topic chosen by the stay's name), else the
+    bag's Imu topic with its recipe's geometry
+    (:func:`vibration_analysis.report_identification`)."""
+    # scipy.signal and the identification cost ~0.9 s to import: only for a report
+    from ..parameters import load_parameters_file
+    from ..precompute import config_from_model
+    from ..sensors.accelerometer import ACCELEROMETER
+    from ..vibration_analysis import (
+        REPORT_STEP,
+        REPORT_WINDOW,
+        identify_bag,
+        report_identification,
+    )
+
+    values = {} if params_path is None else load_parameters_file(params_path).stays.get(stay,
+                                                                                       {})
+    configured = ACCELEROMETER.values(values)
+    if not configured.get("topic"):
+        return report_identification(bag, model, summary.ignored_topics, stay), 0.0
+    axes = tuple(item.strip() for item in configured["axis_map"].split(","))
+    return identify_bag(bag, config_from_model(model), stay=stay,
+                        position=configured["position"], axis_map=axes,
+                        longest_window=REPORT_WINDOW, step=REPORT_STEP,
+                        design_speed=configured["design_speed"]), configured["design_speed"]
 
 
 def add_parsers(sub) -> None:

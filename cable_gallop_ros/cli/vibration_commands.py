@@ -72,12 +72,16 @@ def axis_map_of(text: str | None) -> tuple[str, ...] | None:
     return items
 
 
+#: identify's figures (--figures): the last only with --design-speed.
+FIGURES = ("vibration_damping", "vibration_timeline", "vibration_reserve")
+
+
 def cmd_identify(args: argparse.Namespace) -> int:
     inputs = [*bag_files(args.bag), *(resolve_path(p) for p in (args.cable, args.model) if p)]
     outputs = {"--retuned-cable": args.retuned_cable}
     if args.figures:
         outputs.update({f"--figures {stem}": Path(args.figures) / f"{stem}.{suffix}"
-                        for stem in ("vibration_damping", "vibration_timeline")
+                        for stem in FIGURES[:2 if args.design_speed is None else 3]
                         for suffix in ("png", "svg")})
     if args.design_speed is not None:
         finite_number(args.design_speed, "--design-speed", 0.1, 200.0)
@@ -92,13 +96,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           speed_topic=args.speed_topic, direction_topic=args.direction_topic,
                           load_cell_topic=args.load_cell_topic,
                           load_cell_anchorage=args.load_cell_anchorage,
-                          progress=progress_printer("identify"), engine=args.engine)
+                          progress=progress_printer("identify"), engine=args.engine,
+                          design_speed=args.design_speed or 0.0)
     if args.retuned_cable:
         retune(result, args.retuned_cable)
     if args.figures:
         plots = figure_module()
-        for stem, figure in (("vibration_damping", plots.figure_vibration_damping(result)),
-                             ("vibration_timeline", plots.figure_vibration_timeline(result))):
+        figures = [plots.figure_vibration_damping(result),
+                   plots.figure_vibration_timeline(result)]
+        if args.design_speed is not None:
+            from ..damper_plots import figure_reserve_timeline
+
+            figures.append(figure_reserve_timeline(result, args.design_speed))
+        for stem, figure in zip(FIGURES, figures):
             try:
                 paths = plots.save(figure, args.figures, stem)
             except OSError as exc:

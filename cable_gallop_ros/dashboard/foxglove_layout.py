@@ -108,8 +108,8 @@ def bridge_layout(namespace: str, stays: tuple[str, ...], modes: tuple[str, ...]
                       selected_name=f"gallop_monitor: {stay}"))))))
         health = {pattern: [(topic(f"{stay}/{pattern.format(label=m)}"), m) for m in modes]
                   for pattern in outputs.HEALTH_TOPICS if "{label}" in pattern}
-        frequency, damping, onset = (health[p] for p in outputs.HEALTH_TOPICS
-                                     if "{label}" in p)
+        frequency, damping, onset, demand, reserve = (health[p] for p in outputs.HEALTH_TOPICS
+                                                      if "{label}" in p)
         tabs.append(fl.TabItem(title=f"{stay} vibration", content=split(
             "column",
             split("row", plot(f"{stay}: identified frequencies [Hz]", frequency, "Hz"),
@@ -122,7 +122,11 @@ def bridge_layout(namespace: str, stays: tuple[str, ...], modes: tuple[str, ...]
                   plot(f"{stay}: largest modal amplitude / b [-]",
                        [(topic(f"{stay}/amplitude_ratio"), "amplitude ratio")], "-"),
                   plot(f"{stay}: onset from the damping trend [m/s]",
-                       [*onset, (topic(f"{stay}/critical_speed"), "model V_cr")], "m/s")))))
+                       [*onset, (topic(f"{stay}/critical_speed"), "model V_cr")], "m/s")),
+            split("row",
+                  plot(f"{stay}: damping demand for V_design [-] (with a design speed)",
+                       demand, "-"),
+                  plot(f"{stay}: measured structural damping - demand [-]", reserve, "-")))))
     layout = fl.Layout(content=fl.TabContainer(tabs=tabs))
     return json.loads(layout.to_json())
 

@@ -340,6 +340,12 @@ def health_summary(health: FleetHealth, windows: dict[str, list[dict[str, float]
             "peak_amplitude_ratio": max((w["amplitude_ratio"] for w in mine
                                          if "amplitude_ratio" in w), default=None),
             "last": mine[-1] if mine else {}, "input": first["input"]}
+        # the latest window's damping demand for V_design and the reserve against it
+        latest = None if stay.last is None else stay.last[0]
+        out[stay.name].update({
+            "design_speed": stay.sensors[0].monitor.settings.design_speed,
+            "damping_demand": None if latest is None else latest.demand,
+            "damping_reserve": None if latest is None else latest.reserve})
         if len(stay.sensors) > 1:
             out[stay.name]["sensors"] = inputs
     return out

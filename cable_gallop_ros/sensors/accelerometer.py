@@ -65,6 +65,11 @@ SCHEMA: tuple[Parameter, ...] = (
            "modal amplitude / diameter b, WARN at 80 % of it (0.5 b: a serviceability default "
            "usually attributed to PTI DC45.1 and FHWA-HRT-05-083; no such clause was found in "
            "what could be read of either)", "", 0.01, 10.0),
+    _entry("design_speed", float, 0.0, "V_design: the reference wind speed V the stay "
+           "must withstand; each window then gives the damping demand at its mean wind "
+           "direction and the reserve of the measured structural damping against it (WARN "
+           "when a mode's reserve is below zero by more than 1.96 sigma; doc/damping.md); 0 = "
+           "no demand", "m/s", 0.0, 200.0),
     _entry("tension_tolerance", float, 0.05, "WARN when the measured tension "
            "differs from the design by more than this fraction (beyond 2 sigma)", "", 0.001,
            0.5),
@@ -103,9 +108,15 @@ def problems(label: str, a: dict) -> list[str]:
 #: w1, ...). Units: frequency [Hz], measured_damping [-] (total damping ratio), tension [N]
 #: (mean static tension), tension_change [-] (tension / design - 1), amplitude_ratio [-]
 #: (largest zero-to-peak modal antinode amplitude / b), observed_onset [m/s] (the damping
-#: trend of the mode extrapolated to zero, beside the model's critical_speed).
+#: trend of the mode extrapolated to zero, beside the model's critical_speed),
+#: damping_demand [-] (the structural damping ratio the mode needs for V_design at the
+#: window's wind direction) and damping_reserve [-] (the measured structural damping
+#: ratio minus that demand), both only with a ``design_speed``.
 OUTPUTS = ("frequency/{label}", "measured_damping/{label}", "tension", "tension_change",
-           "amplitude_ratio", "observed_onset/{label}")
+           "amplitude_ratio", "observed_onset/{label}", "damping_demand/{label}",
+           "damping_reserve/{label}")
+#: The outputs only a stay with a ``design_speed`` has.
+DEMAND_OUTPUTS = ("damping_demand/{label}", "damping_reserve/{label}")
 
 ACCELEROMETER = SensorKind(
     name=NAME, title="accelerometer", max_count=4, schema=SCHEMA, message_type=IMU_TYPE,

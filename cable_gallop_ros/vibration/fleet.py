@@ -29,7 +29,7 @@ from ..errors import InputError, UserError
 from ..monitor import Level, LevelChange, StaySpec
 from ..outputs import AMPLITUDE, HEALTH_TOPICS
 from ..parameters import NodeParameters
-from ..sensors.accelerometer import ACCELEROMETER
+from ..sensors.accelerometer import ACCELEROMETER, DEMAND_OUTPUTS
 from ..sensors.load_cell import (
     LOAD_CELL,
     MEASURED_FORCE,
@@ -82,7 +82,8 @@ def health_settings(stay: str, values: dict, prefix: str = ACCELEROMETER.prefix
                 rate=a["rate"], output_rate=a["output_rate"], window=a["window"],
                 step=a["step"], max_abs=a["max_abs"], max_gap=a["max_gap"],
                 max_missing=a["max_missing"], rate_tolerance=a["rate_tolerance"]),
-            limits=AcceptanceLimits(amplitude_ratio=a["amplitude_limit_ratio"]))
+            limits=AcceptanceLimits(amplitude_ratio=a["amplitude_limit_ratio"]),
+            design_speed=a["design_speed"])
     except InputError as exc:
         raise InputError(f"stays.{stay}.{prefix.rstrip('.')}: {exc}") from None
 
@@ -108,6 +109,8 @@ def health_values(result: HealthResult, labels: tuple[str, ...]) -> list[tuple[s
                 elif pattern.startswith("measured_damping"):
                     value = (modes[label].damping_ratio if modes[label].damping_usable
                              else math.nan)
+                elif pattern in DEMAND_OUTPUTS:
+                    value = _demand_value(pattern, label, result.demand, result.reserve)
                 else:
                     onset = result.onsets.get(label)
                     value = math.nan if onset is None or onset.reason else onset.speed
@@ -121,11 +124,36 @@ def health_values(result: HealthResult, labels: tuple[str, ...]) -> list[tuple[s
     return [(suffix, float(value)) for suffix, value in out if math.isfinite(value)]
 
 
+def _demand_value(pattern: str, label: str, demand: dict[str, float] | None,
+                  reserve: dict | None) -> float:
+    """A mode's damping demand or reserve [-] for its topic (nan: none)."""
+    if pattern == DEMAND_OUTPUTS[0]:
+        return math.nan if demand is None else demand[label]
+    found = None if reserve is None else reserve["by_mode"][label]["reserve"]
+    return math.nan if found is None else found
+
+
 def health_level(result: HealthResult, tension_tolerance: float) -> tuple[Level, str]:
     """The vibration level of a window and why: the response level (modal amplitude
     against the limit), raised to WARN when the tension differs from the design by more
-    than ``tension_tolerance`` [-] and by more than two standard uncertainties."""
-    return response_level(result.window.response, result.tension, tension_tolerance)
+    than ``tension_tolerance`` [-] and by more than two standard uncertainties, and when
+    the measured structural damping falls short of the demand (:func:`reserve_level`)."""
+    level, reason = response_level(result.window.response, result.tension, tension_tolerance)
+    return reserve_level(level, reason, result.reserve)
+
+
+def reserve_level(level: Level, reason: str, reserve: dict | None) -> tuple[Level, str]:
+    """``level`` and ``reason`` raised to WARN when some mode's damping reserve is below
+    zero by more than its uncertainty (the reserve's ``level``), the modes named."""
+    if reserve is None or reserve["level"] != "WARN":
+        return level, reason
+    short = ", ".join(
+        f"{k} {100 * m['reserve']:+.3f} % (upper {100 * m['upper']:+.3f} %)"
+        for k, m in reserve["by_mode"].items() if m["upper"] is not None and m["upper"] < 0.0)
+    text = f"{reserve['message']}: damping reserve {short}"
+    if level == Level.OK:
+        return Level.WARN, text
+    return level, f"{reason}; {text}"
 
 
 def response_level(response: ResponseStatistics, tension: TensionEstimate | None,
@@ -245,6 +273,9 @@ class CombinedWindow:
             raised to WARN by the pooled tension (:func:`response_level`) and by a load
             cell that disagrees with it (:meth:`FleetHealth.apply`).
         force: the stay's load cell averaged over the window [N] (nan: none, or withheld).
+        demand: {mode: structural damping ratio [-] needed for V_design at the window's
+            wind direction}; reserve: the pooled measured structural damping against it
+            (:func:`.health.structural_reserve`); both None without a design speed.
     """
 
     end_ns: int
@@ -258,6 +289,8 @@ class CombinedWindow:
     level: Level
     reason: str
     force: float = math.nan
+    demand: dict[str, float] | None = None
+    reserve: dict | None = None
 
 
 def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
@@ -271,9 +304,11 @@ def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
     inversion's consistency check (one tension for every mode) then sees the best
     estimate of each; with one sensor it is that sensor's own tension. No tension while
     any sensor's window may hold galloping (:func:`.health.galloping_reason`). The level
-    is the worst sensor's response level, then the pooled tension's.
+    is the worst sensor's response level, then the pooled tension's, then the damping
+    reserve's (the pooled measured damping against the first sensor's demand: every
+    sensor's window has the stay's one wind).
     """
-    from .health import checked_tension, galloping_reason
+    from .health import checked_tension, galloping_reason, structural_reserve
 
     labels = tuple(stay.labels)
     windows = [(name, r.window) for name, r in results]
@@ -302,10 +337,14 @@ def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
     worst = max(range(len(levels)), key=lambda i: _severity(levels[i][0]))
     level, why = response_level(results[worst][1].window.response, tension,
                                 tension_tolerance, results[worst][0] if named else "")
+    first = results[0][1]
+    reserve = (first.reserve if len(results) == 1 else
+               structural_reserve(stay, first.window.model, first.demand, damping))
+    level, why = reserve_level(level, why, reserve)
     return CombinedWindow(max(w.end_ns for _, w in windows),
                           tuple(name for name, _ in results), frequency, damping, onset,
                           tension, reason, {name: peak_amplitude(r) for name, r in results},
-                          level, why)
+                          level, why, demand=first.demand, reserve=reserve)
 
 
 def combined_values(combined: CombinedWindow, labels: tuple[str, ...],
@@ -317,6 +356,11 @@ def combined_values(combined: CombinedWindow, labels: tuple[str, ...],
     out: list[tuple[str, float]] = []
     for pattern in HEALTH_TOPICS:
         if "{label}" in pattern:
+            if pattern in DEMAND_OUTPUTS:
+                out.extend((pattern.format(label=k),
+                            _demand_value(pattern, k, combined.demand, combined.reserve))
+                           for k in labels)
+                continue
             source = (combined.frequency if pattern.startswith("frequency") else
                       combined.damping if pattern.startswith("measured_damping")
                       else combined.onset)
@@ -372,7 +416,9 @@ class StayVibration:
 
     def topics(self) -> list[str]:
         """Every health topic suffix of the stay (under ``<stay>/``)."""
+        demand = self.sensors[0].monitor.settings.design_speed > 0.0
         out = [pattern.format(label=label) for pattern in HEALTH_TOPICS
+               if demand or pattern not in DEMAND_OUTPUTS
                for label in (self.labels if "{label}" in pattern else ("",))]
         if self.load_cell is not None:
             out.extend(LOAD_CELL.outputs)
@@ -436,6 +482,15 @@ class FleetHealth:
         by_stay: dict[str, StayVibration] = {}
         for stay, prefix, values, settings in configured:
             model = self._model(stay, models, log)
+            if settings.design_speed > 0.0:
+                from ..precompute import require_uniform_wind
+
+                try:
+                    require_uniform_wind(model.config.wind,
+                                         f"stays.{stay.name}.{prefix}design_speed (the "
+                                         "damping demand)")
+                except InputError as exc:
+                    raise InputError(f"stay {stay.name}: {exc}") from None
             entry = StayHealth(stay.name, values["topic"],
                                StayHealthMonitor(model, settings, self.wind),
                                values["tension_tolerance"], sensor=prefix.rstrip("."))

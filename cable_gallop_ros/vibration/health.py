@@ -239,6 +239,8 @@ class HealthSettings:
         limits: acceptance limits of the response levels.
         trend_windows: the damping trend holds the last this many non-overlapping
             windows [-] (56 = a week of 3 h windows).
+        design_speed: V_design [m/s] of the damping demand (:func:`window_demand`); 0:
+            none.
     """
 
     position: float
@@ -247,8 +249,12 @@ class HealthSettings:
     identification: IdentificationSettings = field(default_factory=IdentificationSettings)
     limits: AcceptanceLimits = field(default_factory=AcceptanceLimits)
     trend_windows: int = 56
+    design_speed: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.design_speed) and self.design_speed >= 0.0):
+            raise InputError(f"design_speed must be a speed [m/s] >= 0 (0: no damping "
+                             f"demand), got {self.design_speed!r}")
         if not (math.isfinite(self.position) and 0.0 < self.position < 1.0):
             raise InputError(f"accelerometer position s/l must lie in (0, 1), got "
                              f"{self.position!r}")
@@ -284,6 +290,11 @@ class HealthResult:
         in_trend: the window entered the damping trend (it overlaps no earlier trend
             window).
         onsets: {label: the damping trend of the mode extrapolated to zero}.
+        demand: {label: structural damping ratio [-] the mode needs for the settings'
+            ``design_speed`` at the window's wind direction}; None without a design
+            speed, a wind direction, or a coefficient set there (:func:`window_demand`).
+        reserve: the window's measured structural damping against the demand
+            (:func:`structural_reserve`); None without a demand.
     """
 
     window: WindowAnalysis
@@ -291,6 +302,8 @@ class HealthResult:
     tension_reason: str
     in_trend: bool
     onsets: dict[str, OnsetEstimate]
+    demand: dict[str, float] | None = None
+    reserve: dict | None = None
 
     @property
     def level(self) -> str:
@@ -315,6 +328,49 @@ def galloping_reason(window: WindowAnalysis) -> str:
     if growing:
         return f"negative measured damping of {', '.join(growing)}: a growing response"
     return ""
+
+
+def window_demand(stay: StayModel, window: WindowAnalysis, design_speed: float
+                  ) -> dict[str, float] | None:
+    """The damping demand of every mode for V_design ``design_speed`` [m/s] at the
+    window's mean wind direction (:func:`damping_demand.demand_at` on the stay's model:
+    the structural damping ratio [-] each mode needs so that no onset lies below
+    V_design there); None for no design speed (0), no wind direction, or no coefficient
+    set holding that direction."""
+    if not (design_speed > 0.0 and math.isfinite(window.theta_deg)):
+        return None
+    from ..damping_demand import demand_at
+
+    cfg = stay.config
+    found = demand_at(stay.galerkin, cfg.aero_sets, cfg.cable.chord_inclination,
+                      cfg.speed_factor, math.radians(window.theta_deg), design_speed,
+                      diameter=cfg.cable.diameter, kinematic_viscosity=cfg.kinematic_viscosity)
+    return dict(found.required) if found.assessed else None
+
+
+def structural_reserve(stay: StayModel, model: ModalState, demand: dict[str, float] | None,
+                       damping: dict[str, tuple[float, float]]) -> dict | None:
+    """The measured structural damping of each mode against its ``demand``
+    (:func:`damping_demand.damping_reserve`): ``damping`` {label: (total damping ratio,
+    sigma)} measured (nan where not usable), less the model's aerodynamic part at the
+    window's wind (``model``: its total minus the stay's installed structural damping).
+    None without a demand or where the model cannot assess the wind (no aerodynamic part
+    to remove)."""
+    if demand is None or not model.assessed:
+        return None
+    from ..damping_demand import damping_reserve
+    from ..mechanics.damper import modal_damping_ratios
+
+    return damping_reserve({k: v for k, (v, _) in damping.items()},
+                           {k: e for k, (_, e) in damping.items()}, model.damping_ratio,
+                           modal_damping_ratios(stay.galerkin), demand)
+
+
+def usable_damping(modes: dict[str, ModeEstimate]) -> dict[str, tuple[float, float]]:
+    """{label: (total damping ratio, sigma)} of a window's modes, nan where the damping is
+    not usable (:attr:`.identify.ModeEstimate.damping_usable`)."""
+    return {k: (e.damping_ratio, e.damping_sigma) if e.damping_usable else (math.nan, math.nan)
+            for k, e in modes.items()}
 
 
 def window_tension(stay: StayModel, window: WindowAnalysis
@@ -405,5 +461,8 @@ class StayHealthMonitor:
                 self._trend[point.label].append(point)
         onsets = {label: extrapolate_onset(list(points), label)
                   for label, points in self._trend.items()}
-        self.last = HealthResult(analysis, tension, reason, in_trend, onsets)
+        demand = window_demand(self.stay, analysis, s.design_speed)
+        reserve = structural_reserve(self.stay, analysis.model, demand,
+                                     usable_damping(analysis.modes))
+        self.last = HealthResult(analysis, tension, reason, in_trend, onsets, demand, reserve)
         return self.last
