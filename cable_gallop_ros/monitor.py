@@ -358,11 +358,16 @@ def _batch_objects(batch: _Batch, arrays: dict[str, np.ndarray]) -> list[StayRes
 
 @dataclass(slots=True)  # built per sample: frozen dataclasses cost microseconds
 class Update:
-    """Result of one accepted speed sample: the average and every stay's result."""
+    """Result of one accepted speed sample: the average and every stay's result.
+
+    ``fleet_health``: the fleet message's health column of every stay (the damping
+    reserve, :meth:`vibration.fleet.FleetHealth.fleet_column`), set by the session that
+    publishes it; None: nan for every stay."""
 
     wind: WindAverage
     stays: StayResults
     changes: list[LevelChange]
+    fleet_health: np.ndarray | None = None
 
 
 def next_level(previous: Level, utilization: float, above_window: bool, warn: float,

@@ -37,6 +37,7 @@ package imports this module.
 
 from __future__ import annotations
 
+import collections
 import difflib
 import functools
 import gc
@@ -81,6 +82,8 @@ from .vibration.fleet import AnalysisWorker, FleetHealth
 
 INPUT_TYPES = {"Float64": Float64, "Float32": Float32}
 STOP_POLL = 0.1  # s: how soon the node sees SIGINT/SIGTERM
+#: Longest wait [s] of a fleet message for one window's analysis (see _catch_up).
+CATCH_UP_TIMEOUT = 5.0
 # The input transport counters. Sequence gaps count every sample a publisher sent that
 # never reached the monitor (dropped on the way or by the input queue when full); the
 # middleware's own loss reports overlap them and are shown for diagnosis only.
@@ -425,20 +428,51 @@ class GallopMonitorNode(Node):
         self._done_guard = self.create_guard_condition(self._publish_done)
         self._worker = AnalysisWorker(self._health, p["health_queue_depth"],
                                       self._done_guard.trigger)
+        # Per window submitted and not yet applied, in order: from when the fleet message
+        # shows its damping reserve [ns] (None: its stay has no design speed), and its
+        # place in the recording (None: not recording).
+        self._in_flight: collections.deque[tuple] = collections.deque()
+        self._health.catch_up = self._catch_up
+
+    def _catch_up(self, t_ns: int) -> None:
+        """Before a fleet message at ``t_ns``: apply every window whose reserve it must show
+        (:meth:`FleetHealth.fleet_column`), waiting for the worker if its analysis lags a
+        whole step behind (at most ``CATCH_UP_TIMEOUT`` per window; then the window is
+        late, counted), so that the node's rows are a replay's."""
+        while self._worker is not None and any(
+                due is not None and due <= t_ns for due, _ in self._in_flight):
+            if not self._worker.wait_result(CATCH_UP_TIMEOUT):
+                return
+            self._publish_done()
 
     def _stop_health(self) -> None:
-        worker, self._worker = getattr(self, "_worker", None), None
+        worker = getattr(self, "_worker", None)
         if worker is not None:
             worker.stop()
+            # The window in analysis when the node stops is published and recorded: its
+            # samples are in the recording, and a replay of it analyses that window too.
+            self._publish_done()
+            for _, slot in self._in_flight:  # dropped unanalysed by the stop
+                if self._recorder is not None:
+                    self._recorder.close_slot(slot)
+            self._in_flight.clear()
+        self._worker = None
 
     def _publish_done(self) -> None:
         """Analysed windows, on the executor thread: health values, levels, alerts."""
         failures = []
         for entry, result, t_ns, failure in self._worker.take() if self._worker else ():
+            _, slot = self._in_flight.popleft()  # the worker answers in submission order
             if result is None:
                 failures.append(f"stay {entry.name}: window analysis failed: {failure}")
+                if self._recorder is not None:
+                    self._recorder.close_slot(slot)
                 continue
-            self.session.finish(entry, result, t_ns)
+            if self._recorder is None:
+                self.session.finish(entry, result, t_ns)
+                continue
+            with self._recorder.filling(slot):  # recorded at the window's place
+                self.session.finish(entry, result, t_ns)
         if failures:
             self.get_logger().error("\n".join(failures))
 
@@ -473,7 +507,12 @@ class GallopMonitorNode(Node):
             return
         job = self.session.feed(entry, sample)
         if job is not None:
-            self._worker.submit(entry, job, t_ns)  # a full queue drops it, counted
+            if self._worker.submit(entry, job, t_ns):  # a full queue drops it, counted
+                due = None
+                if self._health.stay_of(entry).design_speed > 0.0:
+                    due = t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
+                slot = None if self._recorder is None else self._recorder.reserve_window(t_ns)
+                self._in_flight.append((due, slot))
 
     # -- inputs -------------------------------------------------------------
 

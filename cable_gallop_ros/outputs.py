@@ -36,9 +36,14 @@ if TYPE_CHECKING:
 OUTPUT_TOPICS = ("margin", "utilization", "critical_speed", "damping_ratio", "least_margin",
                  "alpha", "beta", "predicted_amplitude")
 #: The fleet message (one per published update, every stay): its topic, and its columns,
-#: the per-stay topics' values (nan where a topic is not published) and the level code.
+#: the per-stay topics' values (nan where a topic is not published), the level code and
+#: the stay's damping reserve (:data:`FLEET_RESERVE`).
 FLEET_TOPIC = "fleet"
-FLEET_FIELDS = (*OUTPUT_TOPICS, "level")
+#: The fleet column of a stay with ``accelerometer.design_speed``: the least over its modes
+#: of the measured structural damping minus the demand [-] of its latest window, from one
+#: step after the window was cut (nan before, and for other stays; see doc/damping.md).
+FLEET_RESERVE = "damping_reserve"
+FLEET_FIELDS = (*OUTPUT_TOPICS, "level", FLEET_RESERVE)
 #: The fleet message's data starts with the update's sample time, [seconds, nanoseconds]
 #: (both whole numbers, exact in float64), and MultiArrayLayout.data_offset says so: the
 #: stays' table starts at data[FLEET_DATA_OFFSET]. A Float64MultiArray has no header; the
@@ -98,12 +103,15 @@ def fleet_layout(names: tuple[str, ...]) -> tuple[tuple[str, int, int], ...]:
 def fleet_values(update: Update) -> np.ndarray:
     """The fleet message's data for ``update``: its sample time (:data:`FLEET_TIME`), then
     row-major one row per stay, the columns of :data:`FLEET_FIELDS` (level as its code,
-    :class:`monitor.Level`)."""
+    :class:`monitor.Level`; the last from ``update.fleet_health``)."""
     import numpy as np
 
     sec, nanosec = divmod(update.wind.time_ns, 1_000_000_000)
-    return np.concatenate(([float(sec), float(nanosec)],
-                           update.stays.columns(FLEET_FIELDS).ravel()))
+    health = update.fleet_health
+    if health is None:
+        health = np.full(len(update.stays), np.nan)
+    table = np.column_stack((update.stays.columns(FLEET_FIELDS[:-1]), health))
+    return np.concatenate(([float(sec), float(nanosec)], table.ravel()))
 
 
 def fleet_time_ns(data) -> int:

@@ -13,6 +13,7 @@ same events. The names are :mod:`outputs`'.
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -92,6 +93,25 @@ def _taken(path: Path) -> bool:
     return True
 
 
+class _WindowSlot:
+    """The place of a window in analysis in the recording (see
+    :meth:`OutputRecorder.reserve_window`): its records once analysed, and whether more
+    can come."""
+
+    __slots__ = ("records", "closed")
+
+    def __init__(self) -> None:
+        self.records: list[list] = []
+        self.closed = False
+
+
+def _ready(entry) -> bool:
+    """A held record can be written: data there, or a closed slot whose records have."""
+    if isinstance(entry, _WindowSlot):
+        return entry.closed and all(record[4] is not None for record in entry.records)
+    return entry[4] is not None
+
+
 class OutputRecorder:
     """An MCAP recording of the monitor (see the module docstring).
 
@@ -129,8 +149,10 @@ class OutputRecorder:
         self._channels: dict[str, int] = {}
         self._waiting = wait_for_clock
         self._held_alert: str | None = None
-        # Records waiting behind a /diagnostics array being encoded (its data still None).
-        self._held: collections.deque[list] = collections.deque()
+        # Records waiting behind a /diagnostics array being encoded (its data still None)
+        # or a window still being analysed (a _WindowSlot not closed yet).
+        self._held: collections.deque = collections.deque()
+        self._filling: _WindowSlot | None = None  # the slot written into, if any
 
     def _guarded(self, action, *args) -> None:
         """Run a write; a failure stops the recording (or raises, see ``keep_going``)."""
@@ -173,10 +195,43 @@ class OutputRecorder:
             self._guarded(self.writer.metadata, name, values)
 
     def _write(self, topic: str, type_name: str, qos: str, t_ns: int, data: bytes) -> None:
-        if self._held:  # behind a /diagnostics array still being encoded
-            self._held.append([topic, type_name, qos, t_ns, data])
-            return
-        self._write_now(topic, type_name, qos, t_ns, data)
+        self._hold_or_write([topic, type_name, qos, t_ns, data])
+
+    def _hold_or_write(self, entry: list) -> None:
+        if self._filling is not None:  # an analysed window's outputs, at its place
+            self._filling.records.append(entry)
+        elif self._held or not _ready(entry):  # behind a record not ready yet, or one
+            self._held.append(entry)
+        else:
+            self._write_now(*entry)
+
+    def reserve_window(self, t_ns: int) -> _WindowSlot | None:
+        """Keep the place, at the log time ``t_ns`` of the sample that cut it, of a window
+        the node analyses on its worker thread; what is recorded meanwhile waits in memory
+        behind it (the file stays in log-time order). Fill it with :meth:`filling`, or
+        :meth:`close_slot` it empty (a window that gave no result)."""
+        if self._clock_invalid(t_ns) or self.failure is not None:
+            return None
+        slot = _WindowSlot()
+        self._hold_or_write(slot)
+        return slot
+
+    @contextlib.contextmanager
+    def filling(self, slot: _WindowSlot | None):
+        """Inside the block, what is recorded goes into ``slot`` (an analysed window's
+        health values, alert and /diagnostics); the slot is closed at its end."""
+        outer, self._filling = self._filling, slot
+        try:
+            yield
+        finally:
+            self._filling = outer
+            self.close_slot(slot)
+
+    def close_slot(self, slot: _WindowSlot | None) -> None:
+        """Nothing more goes into ``slot``: it is written when it comes first."""
+        if slot is not None:
+            slot.closed = True
+            self._release()
 
     def _write_now(self, topic: str, type_name: str, qos: str, t_ns: int,
                    data: bytes) -> None:
@@ -234,7 +289,7 @@ class OutputRecorder:
             return lambda _data: None
         entry = [DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", "reliable", t_ns,
                  None]
-        self._held.append(entry)
+        self._hold_or_write(entry)
 
         def record(data: bytes) -> None:
             entry[4] = data
@@ -243,13 +298,15 @@ class OutputRecorder:
         return record
 
     def _release(self, everything: bool = False) -> None:
-        """Write the held records up to the first array not encoded yet (``everything``:
-        all of them, skipping such arrays)."""
+        """Write the held records up to the first that is not ready: an array not encoded
+        yet, a window slot not closed or holding such an array (``everything``: all of
+        them, skipping what is not ready)."""
         held = self._held
-        while held and (everything or held[0][4] is not None):
+        while held and (everything or _ready(held[0])):
             entry = held.popleft()
-            if entry[4] is not None:
-                self._guarded(self._write_now, *entry)
+            for record in entry.records if isinstance(entry, _WindowSlot) else (entry,):
+                if record[4] is not None:
+                    self._guarded(self._write_now, *record)
 
     def flush_if_due(self) -> None:
         """Write what waited ``flush_interval``; a recording whose file was deleted or

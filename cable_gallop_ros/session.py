@@ -141,6 +141,8 @@ class MonitorSession:
                 self.health.on_wind(t_ns, wind.reference_speed,
                                     math.degrees(wind.direction_from))
             if self.schedule.due(t_ns, bool(update.changes)):
+                if self.health:
+                    update.fleet_health = self.health.fleet_column(t_ns)
                 self.outputs.publish_update(update)
             if update.changes:
                 self._announce(update.changes, t_ns)

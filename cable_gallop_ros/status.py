@@ -242,6 +242,7 @@ def _reserve_values(out: _Builder, stay: StayVibration) -> None:
     if not design_speed > 0.0:
         return
     out.add("design speed [m/s]", _fmt(design_speed))
+    out.add("fleet reserve late windows", str(stay.fleet_late))
     combined = None if stay.last is None else stay.last[0]
     if combined is None or combined.demand is None:
         out.add("damping reserve", "no window yet" if combined is None else

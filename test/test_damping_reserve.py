@@ -83,17 +83,17 @@ def _replayed(calm_slice: Path, tmp_path: Path, design_speed: float):
     for topic, _, data in vn.health_messages(recording):
         published.setdefault(topic.split(f"{vn.STAY}/", 1)[1], []).append(
             struct.unpack_from("<d", data, 4)[0])
-    return summary.health[vn.STAY], published
+    return summary.health[vn.STAY], published, recording
 
 
 def test_a_stay_above_its_demand_is_not_flagged_and_one_below_is(calm_slice, tmp_path):
-    above, published = _replayed(calm_slice, tmp_path / "above", 20.0)
+    above, published, _ = _replayed(calm_slice, tmp_path / "above", 20.0)
     assert above["windows"] == 4 and above["design_speed"] == 20.0
     assert above["damping_demand"] == dict.fromkeys(LABELS, 0.0)  # no onset below 20 m/s
     assert above["damping_reserve"]["level"] == "OK" and above["worst_level"] == "OK"
     assert published["damping_demand/v1"] == [0.0] * 4
 
-    below, published = _replayed(calm_slice, tmp_path / "below", 25.0)
+    below, published, _ = _replayed(calm_slice, tmp_path / "below", 25.0)
     demand = below["damping_demand"]
     assert 0.01 < min(demand.values()) and max(demand.values()) < 0.05
     reserve = below["damping_reserve"]
@@ -113,7 +113,7 @@ def test_a_stay_above_its_demand_is_not_flagged_and_one_below_is(calm_slice, tmp
 
 
 def test_no_design_speed_publishes_no_demand(calm_slice, tmp_path):
-    health, published = _replayed(calm_slice, tmp_path, 0.0)
+    health, published, _ = _replayed(calm_slice, tmp_path, 0.0)
     assert health["damping_demand"] is None and health["damping_reserve"] is None
     assert not [t for t in published if t.startswith("damping_")]
     assert health["windows"] == 4
@@ -148,3 +148,39 @@ def test_the_report_shows_the_reserve_of_a_stay_with_a_design_speed(calm_slice, 
     rows = dict(page.rows)
     assert rows["V_design [m/s]"] == "25.000" and rows["damping reserve (latest window)"] == "WARN"
     assert "Measured structural damping against the demand" in page.images
+
+
+def test_the_fleet_message_shows_each_windows_least_reserve_from_one_step_after_it(
+        calm_slice, tmp_path):
+    """The fleet message's last column: nan until one step after the first window was
+    cut, then the least reserve of the latest window shown so far (never a later one)."""
+    from cable_gallop_ros.bag.reading import read_bag
+    from cable_gallop_ros.dashboard.cdr import decode_fleet
+    from cable_gallop_ros.outputs import FLEET_FIELDS, FLEET_RESERVE, fleet_time_ns
+
+    health, _, recording = _replayed(calm_slice, tmp_path, 25.0)
+    windows = [(m.log_time, struct.unpack_from("<d", m.data, 4)[0])
+               for m in read_bag(recording) if m.topic.endswith(f"{vn.STAY}/amplitude_ratio")]
+    reserves = {m.log_time: [] for m in read_bag(recording)}
+    for m in read_bag(recording):
+        if "/damping_reserve/" in m.topic:
+            reserves[m.log_time].append(struct.unpack_from("<d", m.data, 4)[0])
+    cuts = [(t, min(reserves[t])) for t, _ in windows]
+    assert len(cuts) == 4 and all(v < 0.0 for _, v in cuts)  # every window short
+    step_ns = 600 * 10**9
+    column = FLEET_FIELDS.index(FLEET_RESERVE)
+    rows = 0
+    for m in read_bag(recording):
+        if not m.topic.endswith("/fleet"):
+            continue
+        message = decode_fleet(m.data)
+        t = fleet_time_ns(message.leading)
+        shown = [v for cut, v in cuts if cut + step_ns <= t]
+        value = message.data.reshape(-1, len(FLEET_FIELDS))[0, column]
+        if shown:
+            assert value == shown[-1]
+            rows += 1
+        else:
+            assert math.isnan(value)
+    assert rows > 100  # the 40 minutes hold three steps after the first cut
+    assert health["damping_reserve"]["level"] == "WARN"

@@ -26,11 +26,13 @@ from cable_gallop_ros import cli
 from cable_gallop_ros.bag.encoding import IMU_TYPE, decode_imu_sample, encode_float64, encode_imu
 from cable_gallop_ros.bag.reading import ReadReport, read_bag
 from cable_gallop_ros.bag.writing import BagWriter
+from cable_gallop_ros.dashboard.cdr import decode_fleet
 from cable_gallop_ros.errors import UserError
 from cable_gallop_ros.outputs import HEALTH_TOPICS
 from cable_gallop_ros.parameters import ParameterError, load_parameters_file
 from cable_gallop_ros.replay.engines import replay_bag
 from cable_gallop_ros.replay.setup import ReplayOptions, replay_setup
+from cable_gallop_ros.sensors.accelerometer import DEMAND_OUTPUTS
 from cable_gallop_ros.vibration.stay import StayModel
 from cable_gallop_ros.vibration_bags import VIBRATION_PRESETS, stay_config
 
@@ -155,8 +157,9 @@ def test_health_outputs_are_numbers_on_the_documented_topics(bundled):
     messages = health_messages(mcap)
     topics = {topic for topic, _, _ in messages}
     expected = {f"/{STAY}/{p.format(label=label)}" for p in HEALTH_TOPICS
-                for label in ("v1", "v2", "w1", "w2") if not p.startswith("observed_onset")}
-    assert topics == expected  # one window gives no trend: no onset
+                for label in ("v1", "v2", "w1", "w2") if not p.startswith("observed_onset")
+                and p not in DEMAND_OUTPUTS}
+    assert topics == expected  # one window gives no trend: no onset; no design speed
     assert all(math.isfinite(struct.unpack_from("<d", data, 4)[0]) for _, _, data in messages)
 
 
@@ -426,7 +429,9 @@ def live_and_replayed(ros_env, tmp_path: Path, bag: Path, params: Path, windows:
     recorded = [struct.unpack_from("<d", data, 4)[0] for topic, _, data in live
                 if topic.endswith("/amplitude_ratio")]
     assert len(recorded) >= windows, node.output()[-3000:]
-    assert amplitudes == recorded  # what went out is what was recorded
+    # what went out is what was recorded (the node publishes and records the window in
+    # analysis when it stops, after the probe has left)
+    assert recorded[:len(amplitudes)] == amplitudes and len(recorded) - len(amplitudes) <= 1
     replayed = tmp_path / f"{bag.stem}_replay.mcap"
     summary = replay_health(recording, params, mcap_path=str(replayed))
     assert summary.health[STAY]["windows"] == len(recorded)
@@ -468,6 +473,17 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
                and "not enough for V_design" in c["reason"] for a in alerts
                for c in a["changes"])
     assert replayed == live  # every health value, bit for bit, at the same log times
+    # the fleet messages too, whose last column is the reserve (shown from a step after
+    # each window: the same rows live and replayed)
+    fleet = [[(m.log_time, m.data) for m in read_bag(path) if m.topic.endswith("/fleet")]
+             for path in (recording, tmp_path / f"{bag.stem}_replay.mcap")]
+    assert fleet[0] and fleet[0] == fleet[1]
+    assert values["fleet reserve late windows"] == "0"
+    # every window's outputs at the sample that cut it: the recording in log-time order
+    report = ReadReport()
+    assert list(read_bag(recording, report)) and report.non_monotonic == 0
+    reserve = [decode_fleet(data).data[-1] for _, data in fleet[0]]
+    assert math.isnan(reserve[0]) and reserve[-1] < 0.0
 
 
 def recording_ns(messages: dict[str, list]) -> str:
@@ -556,3 +572,23 @@ def test_the_worker_drops_and_counts_windows_when_full_and_keeps_their_order():
     assert "ValueError: a broken window" in results[-1][3]  # a failure is reported
     assert worker.take() == []
 
+
+
+def test_the_worker_can_be_waited_for_a_result():
+    """wait_result returns True as soon as a result can be taken, False after its timeout
+    (the node's fleet message waits so for a window it must show, then goes on)."""
+    from cable_gallop_ros.vibration.fleet import AnalysisWorker, StayHealth
+
+    health = SlowHealth()
+    worker = AnalysisWorker(health, 2, lambda: None)
+    a = StayHealth("a", "a/accel", None, 0.05)
+    try:
+        assert worker.submit(a, "w0", 10)
+        assert health.started.wait(5.0)
+        assert not worker.wait_result(0.05)  # still analysing
+        threading.Timer(0.1, health.gate.set).start()
+        assert worker.wait_result(5.0)
+        assert [r for _, r, _, _ in worker.take()] == ["a:w0"]
+    finally:
+        health.gate.set()
+        worker.stop()

@@ -25,6 +25,8 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..errors import InputError, UserError
 from ..monitor import Level, LevelChange, StaySpec
 from ..outputs import AMPLITUDE, HEALTH_TOPICS
@@ -52,6 +54,17 @@ if TYPE_CHECKING:
 VIBRATION = "vibration"
 _LEVELS = {"OK": Level.OK, "WARN": Level.WARN, "ERROR": Level.ERROR,
            "NOT_ASSESSED": Level.NOT_ASSESSED}
+
+
+def warm_up_analysis() -> None:
+    """Import what a window's analysis imports on use (scipy's signal, fft, stats,
+    optimize and interpolate: about a second), so that the first window a node analyses
+    costs what the others do instead of delaying its results by the imports."""
+    import scipy.fft  # noqa: F401
+    import scipy.interpolate  # noqa: F401
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+    import scipy.stats  # noqa: F401
 
 
 def _severity(level: Level) -> int:
@@ -140,6 +153,13 @@ def health_level(result: HealthResult, tension_tolerance: float) -> tuple[Level,
     the measured structural damping falls short of the demand (:func:`reserve_level`)."""
     level, reason = response_level(result.window.response, result.tension, tension_tolerance)
     return reserve_level(level, reason, result.reserve)
+
+
+def least_reserve(reserve: dict | None) -> float:
+    """The least damping reserve [-] over the measured modes (nan: none measured)."""
+    values = [] if reserve is None else [m["reserve"] for m in reserve["by_mode"].values()
+                                         if m["reserve"] is not None]
+    return min(values, default=math.nan)
 
 
 def reserve_level(level: Level, reason: str, reserve: dict | None) -> tuple[Level, str]:
@@ -403,6 +423,13 @@ class StayVibration:
     #: (which applies after its worker's analysis) and a replay (at once) average the
     #: same readings
     load_cell_windows: dict = field(default_factory=dict)
+    #: the fleet message's damping reserve [-] (:meth:`FleetHealth.fleet_column`): the
+    #: value shown, and the windows' values waiting for their time, (from [ns], value)
+    fleet_reserve: float = math.nan
+    fleet_pending: list = field(default_factory=list)
+    #: windows whose reserve reached the fleet message later than their time (the node's
+    #: analysis took longer than a step): there the node's rows differ from a replay's
+    fleet_late: int = 0
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -414,9 +441,14 @@ class StayVibration:
         """The first accelerometer's topic."""
         return self.sensors[0].topic
 
+    @property
+    def design_speed(self) -> float:
+        """V_design [m/s] of the damping demand (the first accelerometer's; 0: none)."""
+        return self.sensors[0].monitor.settings.design_speed
+
     def topics(self) -> list[str]:
         """Every health topic suffix of the stay (under ``<stay>/``)."""
-        demand = self.sensors[0].monitor.settings.design_speed > 0.0
+        demand = self.design_speed > 0.0
         out = [pattern.format(label=label) for pattern in HEALTH_TOPICS
                if demand or pattern not in DEMAND_OUTPUTS
                for label in (self.labels if "{label}" in pattern else ("",))]
@@ -452,6 +484,12 @@ class FleetHealth:
         self.sensors: list[StayHealth] = []
         self.inputs: list[StayHealth | LoadCell] = []
         self.wind = None
+        self._stay_count = len(stays)
+        self._reserve_stays: list[tuple[int, StayVibration]] = []
+        self._fleet_time: int | None = None
+        #: called with the update time first by :meth:`fleet_column` (the node: apply
+        #: the windows analysed on its worker that are due)
+        self.catch_up = None
         models: dict[tuple[str, float], StayModel] = {}
         configured = []
         for stay in stays:
@@ -464,6 +502,8 @@ class FleetHealth:
         if not configured:
             return
         from .health import StayHealthMonitor, WindHistory
+
+        warm_up_analysis()
 
         seen: dict[str, str] = {}
         load_cells = [(stay, LOAD_CELL.values(params.stays.get(stay.name, {})))
@@ -511,6 +551,8 @@ class FleetHealth:
                                                horizon=2.0 * longest)
                 self.inputs.append(vibration.load_cell)
         self._stay_of = {entry.key: by_stay[entry.name] for entry in self.inputs}
+        self._reserve_stays = [(k, by_stay[stay.name]) for k, stay in enumerate(stays)
+                               if stay.name in by_stay and by_stay[stay.name].design_speed > 0]
 
     @staticmethod
     def _model(stay: StaySpec, models: dict, log) -> StayModel:
@@ -586,6 +628,11 @@ class FleetHealth:
                 window = stay.load_cell.window_force(result.window.start_ns, end_ns)
             combined = self._with_load_cell(stay.load_cell, window, combined)
         stay.last = (combined, t_ns)
+        if stay.design_speed > 0.0:
+            shown_from = t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
+            if self._fleet_time is not None and shown_from <= self._fleet_time:
+                stay.fleet_late += 1
+            stay.fleet_pending.append((shown_from, least_reserve(combined.reserve)))
         previous, stay.reason = stay.level, combined.reason
         if (stay.worst == Level.NOT_ASSESSED
                 or _severity(combined.level) > _severity(stay.worst)):
@@ -619,6 +666,29 @@ class FleetHealth:
         """{stay: vibration level name} of the stays with an accelerometer."""
         return {entry.name: entry.level.name for entry in self.stays}
 
+    def fleet_column(self, t_ns: int) -> np.ndarray | None:
+        """The fleet message's :data:`outputs.FLEET_RESERVE` column at the update time
+        ``t_ns`` [ns], a value per monitored stay in monitoring order; None when no stay
+        has a design speed.
+
+        A window's reserve is shown from one accelerometer step after the sample that cut
+        it: the node analyses windows on its worker thread, and a time fixed by the data
+        (not by when the analysis ends) gives the node and a replay the same rows: the
+        node's ``catch_up`` applies the due windows first, waiting for its worker if need
+        be. A result applied later than that all the same is counted (``fleet_late``)."""
+        if not self._reserve_stays:
+            return None
+        if self.catch_up is not None:
+            self.catch_up(t_ns)
+        self._fleet_time = t_ns
+        out = np.full(self._stay_count, np.nan)
+        for index, stay in self._reserve_stays:
+            pending = stay.fleet_pending
+            while pending and pending[0][0] <= t_ns:
+                stay.fleet_reserve = pending.pop(0)[1]
+            out[index] = stay.fleet_reserve
+        return out
+
 
 #: How long a stopping worker waits for the window in analysis [s].
 ANALYSIS_STOP_TIMEOUT = 5.0
@@ -649,6 +719,7 @@ class AnalysisWorker:
         self._full = queue.Full
         self._jobs = queue.Queue(maxsize=depth)
         self._done: deque = deque()
+        self._answered = threading.Condition()
         self._thread = threading.Thread(target=self._run, name="health-analysis",
                                         daemon=True)
         self._thread.start()
@@ -662,6 +733,11 @@ class AnalysisWorker:
             entry.dropped += 1
             return False
         return True
+
+    def wait_result(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` [s] for a result to :meth:`take`; False if none came."""
+        with self._answered:
+            return self._answered.wait_for(lambda: bool(self._done), timeout)
 
     def take(self) -> list[tuple[StayHealth, HealthResult | None, int, str]]:
         """The results so far, oldest first: (stay, result or None, t_ns, why it failed)."""
@@ -677,6 +753,8 @@ class AnalysisWorker:
                 self._done.append((entry, self._health.analyse(entry, job), t_ns, ""))
             except Exception as exc:  # noqa: BLE001 - a bug must not stop the other stays
                 self._done.append((entry, None, t_ns, f"{type(exc).__name__}: {exc}"))
+            with self._answered:
+                self._answered.notify_all()
             self._notify()
 
     def stop(self, timeout: float = ANALYSIS_STOP_TIMEOUT) -> None:
