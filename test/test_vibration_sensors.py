@@ -313,7 +313,9 @@ def test_live_node_with_two_sensors_and_its_offline_replay_agree_bit_for_bit(
     live = health_messages(recording)
     recorded = [value(d) for _, d in live[f"/{STAY}/accelerometer_2/amplitude_ratio"]]
     assert len(recorded) >= 6, node.output()[-3000:]  # 7 windows, less the clock's start
-    assert second == recorded
+    # what went out was recorded; the node also records the window in analysis when it
+    # stops, which the probe (gone by then) did not receive
+    assert recorded[:len(second)] == second and len(recorded) - len(second) <= 1
     assert f"/{STAY}/accelerometer_3/amplitude_ratio" not in live  # silent: nothing made up
     assert any(t.startswith(f"/{STAY}/frequency/") for t in live)
 
