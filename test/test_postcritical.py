@@ -236,3 +236,19 @@ def test_postcritical_refuses_a_model_along_the_span(loaded_model, tmp_path, cap
     assert not figures.exists() or not any(figures.iterdir())
     with pytest.raises(InputError, match="amplitude table is not available for a wind"):
         with_amplitude_table(along, np.array([45.0]), np.array([15.0, 16.0]))
+
+
+def test_a_window_above_the_onset_still_finds_its_branch(nonlinear_design):
+    """Speeds that start above V_cr (15.70 m/s at 45 deg): the Hopf point below the window
+    is still found and its branch continued into the window, so the window's cycles are
+    those of the wider range (before: no Hopf point, "not periodic" everywhere)."""
+    nonlinear, setup = nonlinear_design
+    settings = BranchSettings(max_speed_step=0.25)
+    inside = direction_branches(nonlinear, setup, (16.0, 16.25), settings)
+    wide = direction_branches(nonlinear, setup, (15.0, 16.25), settings)
+    assert inside.onset is not None
+    assert inside.onset.speed == pytest.approx(wide.onset.speed, abs=1e-6)
+    for v in (16.0, 16.25):
+        assert inside.predicted_amplitude(v) > 0.5
+        assert inside.predicted_amplitude(v) == pytest.approx(wide.predicted_amplitude(v),
+                                                              rel=0.02)

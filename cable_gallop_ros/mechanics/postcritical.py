@@ -159,6 +159,8 @@ def continue_branch(model: NonlinearModel, setup: WindSetup, hopf: HopfPoint,
         point = _point(hb, z_new, sensors)
         if not low <= speed <= high:
             end = "speed_range"
+            if segment.low <= speed <= segment.high:  # one point past the window's
+                points.append(point)                 # edge, so that the edge is read
             break
         points.append(point)
         path.append(z_new)
@@ -268,9 +270,20 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
                        sensors: Sequence[float] = (), max_speed: float = 150.0
                        ) -> DirectionBranches:
     """Hopf points and branches of cycles at one direction for V in ``speed_range``
-    [m/s]; ``sensors``: positions s/l [-] whose amplitudes each point reports."""
+    [m/s]; ``sensors``: positions s/l [-] whose amplitudes each point reports.
+
+    The Hopf points are searched over the whole speed range of every coefficient set
+    that overlaps ``speed_range``, not only inside it: a branch born outside the window
+    (e.g. the onset below a window that starts above V_cr) still carries the window's
+    cycles. Such a branch is continued from its Hopf point over the window widened to
+    reach it."""
     started = time.perf_counter()
-    found = hopf_points(setup, speed_range, max_speed)
+    low, high = speed_range
+    overlapping = [s for s in setup.problem.segments if s.low <= high and s.high >= low]
+    reach = (min([low] + [s.low for s in overlapping]),
+             max([high] + [s.high for s in overlapping]))
+    found = [(v, onset, segment) for v, onset, segment in hopf_points(setup, reach, max_speed)
+             if any(segment is s for s in overlapping)]
     hopf = [hopf_point(model, setup, v, onset, segment) for v, onset, segment in found]
     branches: list[Branch] = []
     reached: list[tuple[float, float, int]] = []  # (V, frequency, set) of branch ends
@@ -279,7 +292,8 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
                abs(point.frequency - w) < 0.05 * w and s == point.segment.set_index
                for v, w, s in reached):
             continue
-        branch = continue_branch(model, setup, point, speed_range, settings, sensors)
+        widened = (min(low, point.speed), max(high, point.speed))
+        branch = continue_branch(model, setup, point, widened, settings, sensors)
         branches.append(branch)
         if branch.end == "returned_to_rest" and branch.points:
             last = branch.points[-1]
