@@ -45,10 +45,14 @@ the aerodynamic admittance are left out.
 
 The mean static force g0(t) (the force of the mean wind V(t), theta_mean(t) on the
 cable at rest, projected) is removed: the motion is about the mean-wind equilibrium, as
-the paper neglects n0 in the linear problem. The structure is linear: the quadratic
-and cubic elastic terms of eq. 3 are not integrated (at the amplitudes of buffeting,
-centimetres on a 700 m stay, they are negligible; at galloping amplitudes of metres they
-would shift the frequencies somewhat).
+the paper neglects n0 in the linear problem. By default the structure is linear: the
+quadratic and cubic elastic terms of eq. 3 are not integrated (at the amplitudes of
+buffeting, centimetres on a 700 m stay, they are negligible; the bundled bags are made so).
+At galloping amplitudes they are not: the dynamic tension detunes the resonant pair v1-w2
+and bounds its cycle (at 45.5 deg, 20 m/s, the coupled cycle's w2 amplitude is 2.6 b with
+them and 6.2 b without, doc/postcritical.md). ``SimulationSettings.stretching`` adds them
+(the re-derived terms of :mod:`mechanics.nonlinear`, the ones ``postcritical`` continues):
+the simulator then integrates the same nonlinear reduced model in a turbulent wind.
 
 Integration: classical Runge-Kutta 4 with a fixed step h (at most ``max_step``, and an
 integer fraction of the sensor period); its numerical damping, about
@@ -72,6 +76,7 @@ from ..mechanics.angles import theta_from_direction, wrap_degrees
 from ..mechanics.catenary import STANDARD_GRAVITY
 from ..mechanics.directions import NO_SET, deciding_sets
 from ..mechanics.modes import ChebyshevGrid
+from ..mechanics.nonlinear import elastic_terms
 from ..wind_source import WindRecipe
 from .accumulator import parse_axis_map
 from .stay import StayModel
@@ -181,6 +186,9 @@ class SimulationSettings:
             start (mean speed and direction held), so that a lightly damped stay has
             reached its stationary buffeting level at t = 0; they are not recorded.
         keep_states: keep q, q_dot at the sensor samples (for tests and analysis).
+        stretching: integrate the quadratic and cubic elastic terms of the nonlinear
+            reduced model (form "rederived" of :mod:`mechanics.nonlinear`); False: a
+            linear structure (the bundled bags).
     """
 
     coherence_length: float = 120.0
@@ -189,6 +197,7 @@ class SimulationSettings:
     initial_state: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     spin_up: float = 0.0
     keep_states: bool = True
+    stretching: bool = False
 
     def __post_init__(self) -> None:
         if not self.coherence_length > 0.0:
@@ -364,12 +373,18 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
     middle = len(s_nodes) // 2  # s = 1/2 (even order): the anemometer's point
 
     nu = cfg.kinematic_viscosity
+    if settings.stretching:
+        elastic = elastic_terms(stay.static, stay.in_plane, stay.out_of_plane, labels)
+        elastic_gain = mass_inv * omega0**2  # n(q) is per nondimensional time squared
 
     def acceleration(q, q_dot, speed_nodes, n_local, mean_load, aero):
         velocity = np.stack([b_v @ q_dot, b_w @ q_dot], axis=-1)
         f = nonlinear_force(n_local, velocity, speed_nodes, aero, rho, diameter, nu,
                             hold_at_limits=True)
-        return p_v @ f[:, 0] + p_w @ f[:, 1] - mean_load - damping @ q_dot - stiffness @ q
+        out = p_v @ f[:, 0] + p_w @ f[:, 1] - mean_load - damping @ q_dot - stiffness @ q
+        if settings.stretching:
+            out = out - elastic_gain @ elastic.force(q)
+        return out
 
     def mean_loads(n_mean, mean_speed, deciding):
         """Generalised force of the mean wind on the cable at rest, per half-step point."""
