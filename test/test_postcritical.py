@@ -252,3 +252,41 @@ def test_a_window_above_the_onset_still_finds_its_branch(nonlinear_design):
         assert inside.predicted_amplitude(v) > 0.5
         assert inside.predicted_amplitude(v) == pytest.approx(wide.predicted_amplitude(v),
                                                               rel=0.02)
+
+
+def test_modal_amplitudes_are_the_first_harmonics_at_the_antinode(nonlinear_design):
+    """modal_amplitude_ratio: the first harmonic of each q_i times max |psi_i|, over b,
+    read from a time series of the cycle (FFT of 64 samples of one period); the
+    predicted modal amplitudes are the largest stable cycle's."""
+    from cable_gallop_ros.mechanics.harmonic_balance import HarmonicBalance
+
+    nonlinear, setup = nonlinear_design
+    result = direction_branches(nonlinear, setup, (15.0, 16.25),
+                                BranchSettings(max_speed_step=0.25))
+    branch = result.branches[0]
+    point = branch.points[-2]
+    hb = HarmonicBalance(nonlinear, setup, branch.hopf.segment, BranchSettings())
+    q = hb.state_at(point.state, 2.0 * np.pi * np.arange(64) / 64)[:, :nonlinear.size]
+    first = 2.0 * np.abs(np.fft.rfft(q, axis=0)[1]) / 64  # m
+    peak = np.abs(nonlinear.span_shapes).max(axis=1)
+    for k, label in enumerate(nonlinear.galerkin.labels):
+        expected = first[k] * peak[k] / 0.16
+        assert point.modal_amplitude_ratio[label] == pytest.approx(expected, rel=1e-9,
+                                                                   abs=1e-12)
+    assert point.modal_amplitude_ratio["w2"] > point.modal_amplitude_ratio["v1"] > 0.1
+    modal = result.predicted_modal_amplitudes(point.speed)
+    assert modal["w2"] == pytest.approx(point.modal_amplitude_ratio["w2"], rel=1e-6)
+    assert result.predicted_modal_amplitudes(15.0) == dict.fromkeys(modal, 0.0)
+
+
+def test_without_elastic_terms_the_coupled_cycle_is_larger(nonlinear_design, seed_model):
+    """Form "none" (a linear structure, synth-vibration's default): at 45 deg the dynamic
+    tension is what keeps the v1-w2 cycle small near the onset."""
+    from postcritical_support import nonlinear_setup
+
+    none, setup = nonlinear_setup(seed_model, 45.0, form="none")
+    assert not np.any(none.elastic.force(np.array([0.3, 0.1, 0.2, 0.4])))
+    settings = BranchSettings(max_speed_step=0.25)
+    linear = direction_branches(none, setup, (15.0, 16.25), settings)
+    rederived = direction_branches(nonlinear_design[0], setup, (15.0, 16.25), settings)
+    assert linear.predicted_amplitude(16.25) > 2.0 * rederived.predicted_amplitude(16.25)

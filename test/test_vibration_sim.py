@@ -205,11 +205,12 @@ def test_window_peak_and_rms_are_those_of_the_simulated_motion(stay):
     assert window.response.peak[2] != pytest.approx(window.response.peak[1], rel=0.05)
 
 
-def test_stretching_integrates_the_nonlinear_reduced_model(stay, seed):
-    """With ``stretching`` the simulator (RK4, its own force assembly) follows the
-    postcritical model's equations (mechanics.nonlinear, solve_ivp) from a galloping-size
-    state in a steady wind; without it the trajectory is another one. (RK4 at its default
-    0.125 s step is 2.5e-4 off after 60 s, 1.5e-5 at 1/16 s, 6.6e-7 at 1/32 s: h^4.)"""
+def test_the_elastic_forms_are_those_of_the_nonlinear_reduced_model(stay, seed):
+    """The simulator (RK4, its own force assembly) follows the postcritical model's
+    equations (mechanics.nonlinear, solve_ivp) from a galloping-size state in a steady
+    wind, with the re-derived elastic terms and with none (its default, a linear
+    structure); the two trajectories differ. (RK4 at its default 0.125 s step is 2.5e-4
+    off after 60 s, 1.5e-5 at 1/16 s, 6.6e-7 at 1/32 s: h^4.)"""
     from scipy.integrate import solve_ivp
 
     from cable_gallop_ros.mechanics.harmonic_balance import wind_setup
@@ -219,20 +220,23 @@ def test_stretching_integrates_the_nonlinear_reduced_model(stay, seed):
     q0 = np.array([0.3, 0.05, 0.1, 0.4])  # m: v1, v2, w1, w2, metres of galloping
     wind = WindRecipe(duration=duration, rate=1.0, speed_start=speed, speed_end=speed,
                       direction_start=direction, direction_end=direction)
-    sensor = AccelerometerSpec(rate=2.0)
-    runs = {flag: simulate(stay, wind, sensor, SimulationSettings(
-        initial_state=(tuple(q0), (0.0,) * 4), stretching=flag, max_step=1.0 / 32.0))
-        for flag in (True, False)}
-    nonlinear = build_nonlinear_model(stay.static, stay.in_plane, stay.out_of_plane,
-                                      stay.galerkin)
     here = stay.stability(math.radians(direction))
     setup = wind_setup(here, seed.cable.chord_inclination, seed.speed_factor,
                        seed.air_density, seed.cable.diameter, seed.kinematic_viscosity)
-    system = ReducedSystem(nonlinear, setup.wind(speed, here.segment_at(speed)))
     omega0 = stay.reference_frequency
-    t = runs[True].sample_times
-    reference = solve_ivp(system.rhs, (0.0, t[-1] * omega0), np.concatenate([q0, 0 * q0]),
-                          method="DOP853", t_eval=t * omega0, rtol=1e-10, atol=1e-12).y[:4]
-    scale = np.abs(reference).max()
-    assert np.abs(runs[True].q - reference).max() < 1e-5 * scale
-    assert np.abs(runs[False].q - reference).max() > 1e-2 * scale
+    paths = {}
+    for form in ("rederived", "none"):
+        run = simulate(stay, wind, AccelerometerSpec(rate=2.0), SimulationSettings(
+            initial_state=(tuple(q0), (0.0,) * 4), elastic_form=form, max_step=1.0 / 32.0))
+        nonlinear = build_nonlinear_model(stay.static, stay.in_plane, stay.out_of_plane,
+                                          stay.galerkin, form=form)
+        system = ReducedSystem(nonlinear, setup.wind(speed, here.segment_at(speed)))
+        t = run.sample_times * omega0
+        reference = solve_ivp(system.rhs, (0.0, t[-1]), np.concatenate([q0, 0 * q0]),
+                              method="DOP853", t_eval=t, rtol=1e-10, atol=1e-12).y[:4]
+        assert np.abs(run.q - reference).max() < 1e-5 * np.abs(reference).max()
+        paths[form] = run.q
+    difference = np.abs(paths["rederived"] - paths["none"]).max()
+    assert difference > 1e-2 * np.abs(paths["none"]).max()
+    with pytest.raises(InputError, match="elastic_form"):
+        SimulationSettings(elastic_form="cubic")

@@ -304,6 +304,10 @@ class CyclePoint:
         stable: all nontrivial Floquet multipliers inside the unit circle.
         floquet_max: their largest modulus [-].
         mode_participation: {label: share} [-] (sum 1).
+        modal_amplitude_ratio: {label: amplitude of the mode's first harmonic at the
+            mode shape's largest |psi|, / b} [-]: what ``identify`` reads per mode (the
+            band-passed acceleration of the mode's direction / omega^2, carried from the
+            sensor to the antinode by the mode shape).
         sensors: per sensor position s/l, zero-to-peak displacement [m] and acceleration
             [m/s^2] along a2 and a3.
         state: the unknowns (X in b, w, V) of the harmonic balance.
@@ -318,6 +322,7 @@ class CyclePoint:
     stable: bool
     floquet_max: float
     mode_participation: dict[str, float]
+    modal_amplitude_ratio: dict[str, float]
     sensors: list[dict]
     state: np.ndarray = field(repr=False)
 
@@ -327,7 +332,8 @@ class CyclePoint:
                 "amplitude_ratio": self.amplitude_ratio, "amplitude_v_m": self.amplitude_v_m,
                 "amplitude_w_m": self.amplitude_w_m, "frequency_hz": self.frequency_hz,
                 "stable": self.stable, "floquet_max": self.floquet_max,
-                "mode_participation": self.mode_participation, "sensors": self.sensors}
+                "mode_participation": self.mode_participation,
+                "modal_amplitude_ratio": self.modal_amplitude_ratio, "sensors": self.sensors}
 
 
 def span_amplitudes(model: NonlinearModel, q: np.ndarray) -> tuple[float, float, float]:
@@ -351,6 +357,7 @@ def cycle_measures(hb: HarmonicBalance, z: np.ndarray, sensors: Sequence[float] 
     w0 = hb.model.reference_frequency
     energy = (x[1:] ** 2).sum(axis=0)
     shares = energy / energy.sum() if energy.sum() > 0 else energy
+    first = np.hypot(x[1], x[2]) * np.abs(hb.model.span_shapes).max(axis=1)  # b
     labels = hb.model.galerkin.labels
     fam = hb.model.galerkin.families
     out_sensors = []
@@ -370,5 +377,6 @@ def cycle_measures(hb: HarmonicBalance, z: np.ndarray, sensors: Sequence[float] 
             "amplitude_v_m": in_plane, "amplitude_w_m": out_of_plane,
             "frequency_hz": omega * w0 / (2.0 * np.pi),
             "mode_participation": {label: float(v) for label, v in zip(labels, shares)},
+            "modal_amplitude_ratio": {label: float(v) for label, v in zip(labels, first)},
             "sensors": out_sensors}
 

@@ -28,7 +28,9 @@ is in K): the free undamped model conserves its energy exactly. The form ``"pape
 adds the further terms as eq. 3 prints them (-2 kappa eps^2 / gamma, the nonlinear part
 of -2 kappa eps tau / gamma, -kappa^2 eps v, gamma kappa (tau + eps)(v'^2 + w'^2)),
 ``"eq2"`` the same terms with the factors of the re-derivation from eq. 2 (1, 1, 0, 1/2).
-Their size and the derivation are in ``doc/postcritical.md``.
+Their size and the derivation are in ``doc/postcritical.md``. ``"none"`` drops every
+elastic nonlinearity (a linear structure, only the force nonlinear): the model that
+``synth-vibration`` integrates by default.
 
 Aerodynamic force. The exact quasi-steady force of eq. 7 at every node of a force grid,
 :func:`aero.nonlinear_force` (the project's one force law: relative wind, instantaneous
@@ -54,13 +56,13 @@ from .catenary import StaticConfiguration
 from .galerkin import GalerkinModel
 from .modes import ChebyshevGrid, LinearModes
 
-ELASTIC_FORMS = ("rederived", "eq2", "paper")
+ELASTIC_FORMS = ("rederived", "eq2", "paper", "none")
 AERO_FORMS = ("exact", "cubic")
 DEFAULT_FORCE_ORDER = 32
 # Factors of the extra terms per form: (nonlinear kappa eps tau / gamma,
 # kappa eps^2 / gamma, gamma kappa (tau + eps)(v'^2 + w'^2), kappa^2 eps v).
 _EXTRA_FACTORS = {"rederived": (0.0, 0.0, 0.0, 0.0), "eq2": (1.0, 1.0, 0.5, 0.0),
-                  "paper": (2.0, 2.0, 1.0, 1.0)}
+                  "paper": (2.0, 2.0, 1.0, 1.0), "none": (0.0, 0.0, 0.0, 0.0)}
 # Monomials v_dot^p w_dot^r of the cubic expansion (eq. 8), p + r = 1..3.
 CUBIC_MONOMIALS = ((1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
 
@@ -177,6 +179,8 @@ def elastic_terms(static: StaticConfiguration, in_plane: LinearModes,
     triple = np.einsum("kx,ix,jx,x->kij", shapes, slopes, slopes, w * kappa)
     triple_tau = np.einsum("kx,ix,jx,x->kij", shapes, slopes, slopes, w * kappa * tau)
     mask = in_v[:, None, None] & same[None, :, :]
+    if form == "none":  # a linear structure (synth-vibration's default): every term zero
+        stretch, slope, mask = 0.0 * stretch, 0.0 * slope, np.zeros_like(mask)
     return ElasticTerms(form, float(static.cable.cable_length), stretch, slope, prestress,
                         curvature2, np.where(mask, triple_tau, 0.0), np.where(mask, triple, 0.0))
 

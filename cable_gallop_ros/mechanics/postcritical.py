@@ -62,19 +62,27 @@ class Branch:
     folds: list[float]
     elapsed_s: float
 
-    def stable_amplitudes(self, speed: float) -> list[float]:
-        """Amplitude ratios [-] of the stable cycles of this branch at V [m/s]
-        (linear interpolation between neighbouring stable points)."""
+    def stable_cycles(self, speed: float) -> list[tuple[float, dict[str, float]]]:
+        """(amplitude ratio [-], modal amplitude ratios {label: [-]}) of each stable cycle
+        of this branch at V [m/s] (linear interpolation between neighbouring stable
+        points)."""
         out = []
         for a, b in zip(self.points[:-1], self.points[1:]):
             if a.stable and b.stable and min(a.speed, b.speed) <= speed <= max(a.speed,
                                                                                   b.speed):
                 if a.speed == b.speed:
-                    out.append(max(a.amplitude_ratio, b.amplitude_ratio))
+                    p = max(a, b, key=lambda c: c.amplitude_ratio)
+                    out.append((p.amplitude_ratio, dict(p.modal_amplitude_ratio)))
                     continue
                 t = (speed - a.speed) / (b.speed - a.speed)
-                out.append(a.amplitude_ratio + t * (b.amplitude_ratio - a.amplitude_ratio))
+                out.append((a.amplitude_ratio + t * (b.amplitude_ratio - a.amplitude_ratio),
+                            {k: v + t * (b.modal_amplitude_ratio[k] - v)
+                             for k, v in a.modal_amplitude_ratio.items()}))
         return out
+
+    def stable_amplitudes(self, speed: float) -> list[float]:
+        """Amplitude ratios [-] of the stable cycles of this branch at V [m/s]."""
+        return [amplitude for amplitude, _ in self.stable_cycles(speed)]
 
     @property
     def lowest_stable_speed(self) -> float:
@@ -232,6 +240,17 @@ class DirectionBranches:
     def stable_amplitudes(self, speed: float) -> list[float]:
         """Amplitude ratios [-] of every stable cycle at V [m/s] (empty: none)."""
         return sorted(a for branch in self.branches for a in branch.stable_amplitudes(speed))
+
+    def predicted_modal_amplitudes(self, speed: float) -> dict[str, float] | None:
+        """Per mode, the first-harmonic amplitude / b [-] at the antinode of the cycle
+        :meth:`predicted_amplitude` reads at V [m/s] (the quantity ``identify`` measures
+        per mode); zeros where only rest is stable, None where nothing is predicted."""
+        cycles = [c for branch in self.branches for c in branch.stable_cycles(speed)]
+        if cycles:
+            return max(cycles, key=lambda c: c[0])[1]
+        if self.predicted_amplitude(speed) == 0.0:
+            return dict.fromkeys(self.setup.problem.problem_at(speed).model.labels, 0.0)
+        return None
 
     def predicted_amplitude(self, speed: float) -> float:
         """The largest stable cycle amplitude / b at V [m/s]: what the stay settles to

@@ -50,9 +50,10 @@ quadratic and cubic elastic terms of eq. 3 are not integrated (at the amplitudes
 buffeting, centimetres on a 700 m stay, they are negligible; the bundled bags are made so).
 At galloping amplitudes they are not: the dynamic tension detunes the resonant pair v1-w2
 and bounds its cycle (at 45.5 deg, 20 m/s, the coupled cycle's w2 amplitude is 2.6 b with
-them and 6.2 b without, doc/postcritical.md). ``SimulationSettings.stretching`` adds them
-(the re-derived terms of :mod:`mechanics.nonlinear`, the ones ``postcritical`` continues):
-the simulator then integrates the same nonlinear reduced model in a turbulent wind.
+them and 6.2 b without, doc/postcritical.md). ``SimulationSettings.elastic_form`` adds
+them (a form of :mod:`mechanics.nonlinear`; "rederived", the one ``postcritical``
+continues by default): the simulator then integrates the same nonlinear reduced model in a
+turbulent wind.
 
 Integration: classical Runge-Kutta 4 with a fixed step h (at most ``max_step``, and an
 integer fraction of the sensor period); its numerical damping, about
@@ -76,7 +77,7 @@ from ..mechanics.angles import theta_from_direction, wrap_degrees
 from ..mechanics.catenary import STANDARD_GRAVITY
 from ..mechanics.directions import NO_SET, deciding_sets
 from ..mechanics.modes import ChebyshevGrid
-from ..mechanics.nonlinear import elastic_terms
+from ..mechanics.nonlinear import ELASTIC_FORMS, elastic_terms
 from ..wind_source import WindRecipe
 from .accumulator import parse_axis_map
 from .stay import StayModel
@@ -186,9 +187,9 @@ class SimulationSettings:
             start (mean speed and direction held), so that a lightly damped stay has
             reached its stationary buffeting level at t = 0; they are not recorded.
         keep_states: keep q, q_dot at the sensor samples (for tests and analysis).
-        stretching: integrate the quadratic and cubic elastic terms of the nonlinear
-            reduced model (form "rederived" of :mod:`mechanics.nonlinear`); False: a
-            linear structure (the bundled bags).
+        elastic_form: the quadratic and cubic elastic terms of the nonlinear reduced
+            model integrated, one of :data:`mechanics.nonlinear.ELASTIC_FORMS`; "none":
+            a linear structure (the bundled bags).
     """
 
     coherence_length: float = 120.0
@@ -197,7 +198,7 @@ class SimulationSettings:
     initial_state: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     spin_up: float = 0.0
     keep_states: bool = True
-    stretching: bool = False
+    elastic_form: str = "none"
 
     def __post_init__(self) -> None:
         if not self.coherence_length > 0.0:
@@ -208,6 +209,8 @@ class SimulationSettings:
             raise InputError("max_step must be > 0 s")
         if not (math.isfinite(self.spin_up) and self.spin_up >= 0.0):
             raise InputError("spin_up must be >= 0 s")
+        if self.elastic_form not in ELASTIC_FORMS:
+            raise InputError(f"elastic_form must be one of {', '.join(ELASTIC_FORMS)}")
 
 
 @dataclass
@@ -373,8 +376,10 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
     middle = len(s_nodes) // 2  # s = 1/2 (even order): the anemometer's point
 
     nu = cfg.kinematic_viscosity
-    if settings.stretching:
-        elastic = elastic_terms(stay.static, stay.in_plane, stay.out_of_plane, labels)
+    stretching = settings.elastic_form != "none"
+    if stretching:
+        elastic = elastic_terms(stay.static, stay.in_plane, stay.out_of_plane, labels,
+                                settings.elastic_form)
         elastic_gain = mass_inv * omega0**2  # n(q) is per nondimensional time squared
 
     def acceleration(q, q_dot, speed_nodes, n_local, mean_load, aero):
@@ -382,7 +387,7 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
         f = nonlinear_force(n_local, velocity, speed_nodes, aero, rho, diameter, nu,
                             hold_at_limits=True)
         out = p_v @ f[:, 0] + p_w @ f[:, 1] - mean_load - damping @ q_dot - stiffness @ q
-        if settings.stretching:
+        if stretching:
             out = out - elastic_gain @ elastic.force(q)
         return out
 
