@@ -50,7 +50,7 @@ SLOW_FILES = LIVE_ROS_FILES | PARTLY_LIVE_FILES | frozenset({
     # in-process, but 20-40 s each (a module fixture of simulated records, hypothesis on
     # model files, simulated stays, a cache rebuilt per test, two years of measured wind)
     "test_levels.py", "test_model_cache.py", "test_properties_model.py",
-    "test_vibration_gaps.py", "test_vibration_sim.py",
+    "test_vibration_gaps.py", "test_vibration_sim.py", "test_limit_cycle_amplitude.py",
 })
 #: Files whose tests share nothing worth keeping at module scope, so pytest-xdist may spread
 #: them over its workers; every other file's tests run on one worker (its module fixtures
