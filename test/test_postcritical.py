@@ -264,7 +264,7 @@ def test_modal_amplitudes_are_the_first_harmonics_at_the_antinode(nonlinear_desi
     result = direction_branches(nonlinear, setup, (15.0, 16.25),
                                 BranchSettings(max_speed_step=0.25))
     branch = result.branches[0]
-    point = branch.points[-2]
+    point = min((p for p in branch.points if p.stable), key=lambda p: abs(p.speed - 16.0))
     hb = HarmonicBalance(nonlinear, setup, branch.hopf.segment, BranchSettings())
     q = hb.state_at(point.state, 2.0 * np.pi * np.arange(64) / 64)[:, :nonlinear.size]
     first = 2.0 * np.abs(np.fft.rfft(q, axis=0)[1]) / 64  # m
@@ -290,3 +290,14 @@ def test_without_elastic_terms_the_coupled_cycle_is_larger(nonlinear_design, see
     linear = direction_branches(none, setup, (15.0, 16.25), settings)
     rederived = direction_branches(nonlinear_design[0], setup, (15.0, 16.25), settings)
     assert linear.predicted_amplitude(16.25) > 2.0 * rederived.predicted_amplitude(16.25)
+
+
+def test_a_branch_passes_a_fold_just_below_the_window(nonlinear_crisis):
+    """theta_r = 0, speeds 17.3-18 m/s: the w1 branch born at 17.58 m/s (subcritical)
+    runs down to its fold at 17.15 m/s, below the window, and comes back as the stable
+    cycle of about 59 b at 17.3 m/s (before: stopped at 17.3 m/s, read as rest)."""
+    nonlinear, setup = nonlinear_crisis
+    result = direction_branches(nonlinear, setup, (17.3, 18.0),
+                                BranchSettings(max_speed_step=0.5))
+    assert result.lowest_cycle_speed == pytest.approx(17.155, abs=0.01)
+    assert result.predicted_amplitude(17.3) > 30.0

@@ -283,6 +283,10 @@ class DirectionBranches:
         return min(speeds) if speeds else math.nan
 
 
+#: m/s: how far beyond the asked speeds (and their Hopf points) a branch is continued.
+BRANCH_MARGIN = 2.0
+
+
 def direction_branches(model: NonlinearModel, setup: WindSetup,
                        speed_range: tuple[float, float],
                        settings: BranchSettings = BranchSettings(),
@@ -294,8 +298,9 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
     The Hopf points are searched over the whole speed range of every coefficient set
     that overlaps ``speed_range``, not only inside it: a branch born outside the window
     (e.g. the onset below a window that starts above V_cr) still carries the window's
-    cycles. Such a branch is continued from its Hopf point over the window widened to
-    reach it."""
+    cycles. Each branch is continued over the window widened to reach its Hopf point and
+    by ``BRANCH_MARGIN`` on either side, so that a fold just outside the window (a
+    subcritical branch's, below its Hopf point) is passed and the branch comes back."""
     started = time.perf_counter()
     low, high = speed_range
     overlapping = [s for s in setup.problem.segments if s.low <= high and s.high >= low]
@@ -311,7 +316,8 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
                abs(point.frequency - w) < 0.05 * w and s == point.segment.set_index
                for v, w, s in reached):
             continue
-        widened = (min(low, point.speed), max(high, point.speed))
+        widened = (min(low, point.speed) - BRANCH_MARGIN,
+                   max(high, point.speed) + BRANCH_MARGIN)
         branch = continue_branch(model, setup, point, widened, settings, sensors)
         branches.append(branch)
         if branch.end == "returned_to_rest" and branch.points:
