@@ -740,8 +740,10 @@ def figure_postcritical(results: list[dict]) -> Figure:
             for fold in branch["folds"]:
                 j = int(np.argmin(np.abs(speeds - fold)))
                 ax.plot(fold, amps[j], "v", color=colour, ms=7)
-        for h in result["hopf_points"]:
-            ax.plot(h["V"], 0.0, "o", mfc="white", mec="black", ms=7, clip_on=False)
+        low, high = result["speeds"][0], result["speeds"][1]
+        for h in result["hopf_points"]:  # those outside the speeds would land elsewhere
+            if low <= h["V"] <= high:     # (unclipped, so that the axis does not cut them)
+                ax.plot(h["V"], 0.0, "o", mfc="white", mec="black", ms=7, clip_on=False)
         checks = result.get("time_integration_checks", [])
         if checks:
             ax.plot([c["speed"] for c in checks], [c["amplitude_ratio"] for c in checks],
