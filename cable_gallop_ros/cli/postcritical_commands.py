@@ -195,7 +195,7 @@ def _print(out: dict) -> None:
           f"{out['beta_deg']:.2f} deg; elastic terms {out['elastic_form']}, force "
           f"{out['aero']}")
     if not out["hopf_points"]:
-        print("  no Hopf point in the speed range: the trivial state keeps its stability")
+        print("  no Hopf point in the coefficient sets deciding at these speeds")
     for h in out["hopf_points"]:
         kind = "onset" if h["onset"] else "restabilisation"
         print(f"  Hopf {kind} at {h['V']:.3f} m/s ({h['coefficient_set']}, mode {h['mode']}, "
