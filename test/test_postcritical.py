@@ -236,3 +236,68 @@ def test_postcritical_refuses_a_model_along_the_span(loaded_model, tmp_path, cap
     assert not figures.exists() or not any(figures.iterdir())
     with pytest.raises(InputError, match="amplitude table is not available for a wind"):
         with_amplitude_table(along, np.array([45.0]), np.array([15.0, 16.0]))
+
+
+def test_a_window_above_the_onset_still_finds_its_branch(nonlinear_design):
+    """Speeds that start above V_cr (15.70 m/s at 45 deg): the Hopf point below the window
+    is still found and its branch continued into the window, so the window's cycles are
+    those of the wider range (before: no Hopf point, "not periodic" everywhere)."""
+    nonlinear, setup = nonlinear_design
+    settings = BranchSettings(max_speed_step=0.25)
+    inside = direction_branches(nonlinear, setup, (16.0, 16.25), settings)
+    wide = direction_branches(nonlinear, setup, (15.0, 16.25), settings)
+    assert inside.onset is not None
+    assert inside.onset.speed == pytest.approx(wide.onset.speed, abs=1e-6)
+    for v in (16.0, 16.25):
+        assert inside.predicted_amplitude(v) > 0.5
+        assert inside.predicted_amplitude(v) == pytest.approx(wide.predicted_amplitude(v),
+                                                              rel=0.02)
+
+
+def test_modal_amplitudes_are_the_first_harmonics_at_the_antinode(nonlinear_design):
+    """modal_amplitude_ratio: the first harmonic of each q_i times max |psi_i|, over b,
+    read from a time series of the cycle (FFT of 64 samples of one period); the
+    predicted modal amplitudes are the largest stable cycle's."""
+    from cable_gallop_ros.mechanics.harmonic_balance import HarmonicBalance
+
+    nonlinear, setup = nonlinear_design
+    result = direction_branches(nonlinear, setup, (15.0, 16.25),
+                                BranchSettings(max_speed_step=0.25))
+    branch = result.branches[0]
+    point = min((p for p in branch.points if p.stable), key=lambda p: abs(p.speed - 16.0))
+    hb = HarmonicBalance(nonlinear, setup, branch.hopf.segment, BranchSettings())
+    q = hb.state_at(point.state, 2.0 * np.pi * np.arange(64) / 64)[:, :nonlinear.size]
+    first = 2.0 * np.abs(np.fft.rfft(q, axis=0)[1]) / 64  # m
+    peak = np.abs(nonlinear.span_shapes).max(axis=1)
+    for k, label in enumerate(nonlinear.galerkin.labels):
+        expected = first[k] * peak[k] / 0.16
+        assert point.modal_amplitude_ratio[label] == pytest.approx(expected, rel=1e-9,
+                                                                   abs=1e-12)
+    assert point.modal_amplitude_ratio["w2"] > point.modal_amplitude_ratio["v1"] > 0.1
+    modal = result.predicted_modal_amplitudes(point.speed)
+    assert modal["w2"] == pytest.approx(point.modal_amplitude_ratio["w2"], rel=1e-6)
+    assert result.predicted_modal_amplitudes(15.0) == dict.fromkeys(modal, 0.0)
+
+
+def test_without_elastic_terms_the_coupled_cycle_is_larger(nonlinear_design, seed_model):
+    """Form "none" (a linear structure, synth-vibration's default): at 45 deg the dynamic
+    tension is what keeps the v1-w2 cycle small near the onset."""
+    from postcritical_support import nonlinear_setup
+
+    none, setup = nonlinear_setup(seed_model, 45.0, form="none")
+    assert not np.any(none.elastic.force(np.array([0.3, 0.1, 0.2, 0.4])))
+    settings = BranchSettings(max_speed_step=0.25)
+    linear = direction_branches(none, setup, (15.0, 16.25), settings)
+    rederived = direction_branches(nonlinear_design[0], setup, (15.0, 16.25), settings)
+    assert linear.predicted_amplitude(16.25) > 2.0 * rederived.predicted_amplitude(16.25)
+
+
+def test_a_branch_passes_a_fold_just_below_the_window(nonlinear_crisis):
+    """theta_r = 0, speeds 17.3-18 m/s: the w1 branch born at 17.58 m/s (subcritical)
+    runs down to its fold at 17.15 m/s, below the window, and comes back as the stable
+    cycle of about 59 b at 17.3 m/s (before: stopped at 17.3 m/s, read as rest)."""
+    nonlinear, setup = nonlinear_crisis
+    result = direction_branches(nonlinear, setup, (17.3, 18.0),
+                                BranchSettings(max_speed_step=0.5))
+    assert result.lowest_cycle_speed == pytest.approx(17.155, abs=0.01)
+    assert result.predicted_amplitude(17.3) > 30.0

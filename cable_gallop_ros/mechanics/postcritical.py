@@ -62,19 +62,27 @@ class Branch:
     folds: list[float]
     elapsed_s: float
 
-    def stable_amplitudes(self, speed: float) -> list[float]:
-        """Amplitude ratios [-] of the stable cycles of this branch at V [m/s]
-        (linear interpolation between neighbouring stable points)."""
+    def stable_cycles(self, speed: float) -> list[tuple[float, dict[str, float]]]:
+        """(amplitude ratio [-], modal amplitude ratios {label: [-]}) of each stable cycle
+        of this branch at V [m/s] (linear interpolation between neighbouring stable
+        points)."""
         out = []
         for a, b in zip(self.points[:-1], self.points[1:]):
             if a.stable and b.stable and min(a.speed, b.speed) <= speed <= max(a.speed,
                                                                                   b.speed):
                 if a.speed == b.speed:
-                    out.append(max(a.amplitude_ratio, b.amplitude_ratio))
+                    p = max(a, b, key=lambda c: c.amplitude_ratio)
+                    out.append((p.amplitude_ratio, dict(p.modal_amplitude_ratio)))
                     continue
                 t = (speed - a.speed) / (b.speed - a.speed)
-                out.append(a.amplitude_ratio + t * (b.amplitude_ratio - a.amplitude_ratio))
+                out.append((a.amplitude_ratio + t * (b.amplitude_ratio - a.amplitude_ratio),
+                            {k: v + t * (b.modal_amplitude_ratio[k] - v)
+                             for k, v in a.modal_amplitude_ratio.items()}))
         return out
+
+    def stable_amplitudes(self, speed: float) -> list[float]:
+        """Amplitude ratios [-] of the stable cycles of this branch at V [m/s]."""
+        return [amplitude for amplitude, _ in self.stable_cycles(speed)]
 
     @property
     def lowest_stable_speed(self) -> float:
@@ -159,6 +167,8 @@ def continue_branch(model: NonlinearModel, setup: WindSetup, hopf: HopfPoint,
         point = _point(hb, z_new, sensors)
         if not low <= speed <= high:
             end = "speed_range"
+            if segment.low <= speed <= segment.high:  # one point past the window's
+                points.append(point)                 # edge, so that the edge is read
             break
         points.append(point)
         path.append(z_new)
@@ -231,6 +241,17 @@ class DirectionBranches:
         """Amplitude ratios [-] of every stable cycle at V [m/s] (empty: none)."""
         return sorted(a for branch in self.branches for a in branch.stable_amplitudes(speed))
 
+    def predicted_modal_amplitudes(self, speed: float) -> dict[str, float] | None:
+        """Per mode, the first-harmonic amplitude / b [-] at the antinode of the cycle
+        :meth:`predicted_amplitude` reads at V [m/s] (the quantity ``identify`` measures
+        per mode); zeros where only rest is stable, None where nothing is predicted."""
+        cycles = [c for branch in self.branches for c in branch.stable_cycles(speed)]
+        if cycles:
+            return max(cycles, key=lambda c: c[0])[1]
+        if self.predicted_amplitude(speed) == 0.0:
+            return dict.fromkeys(self.setup.problem.problem_at(speed).model.labels, 0.0)
+        return None
+
     def predicted_amplitude(self, speed: float) -> float:
         """The largest stable cycle amplitude / b at V [m/s]: what the stay settles to
         after a large disturbance; 0 where only the trivial state is stable there, nan
@@ -262,15 +283,31 @@ class DirectionBranches:
         return min(speeds) if speeds else math.nan
 
 
+#: m/s: how far beyond the asked speeds (and their Hopf points) a branch is continued.
+BRANCH_MARGIN = 2.0
+
+
 def direction_branches(model: NonlinearModel, setup: WindSetup,
                        speed_range: tuple[float, float],
                        settings: BranchSettings = BranchSettings(),
                        sensors: Sequence[float] = (), max_speed: float = 150.0
                        ) -> DirectionBranches:
     """Hopf points and branches of cycles at one direction for V in ``speed_range``
-    [m/s]; ``sensors``: positions s/l [-] whose amplitudes each point reports."""
+    [m/s]; ``sensors``: positions s/l [-] whose amplitudes each point reports.
+
+    The Hopf points are searched over the whole speed range of every coefficient set
+    that overlaps ``speed_range``, not only inside it: a branch born outside the window
+    (e.g. the onset below a window that starts above V_cr) still carries the window's
+    cycles. Each branch is continued over the window widened to reach its Hopf point and
+    by ``BRANCH_MARGIN`` on either side, so that a fold just outside the window (a
+    subcritical branch's, below its Hopf point) is passed and the branch comes back."""
     started = time.perf_counter()
-    found = hopf_points(setup, speed_range, max_speed)
+    low, high = speed_range
+    overlapping = [s for s in setup.problem.segments if s.low <= high and s.high >= low]
+    reach = (min([low] + [s.low for s in overlapping]),
+             max([high] + [s.high for s in overlapping]))
+    found = [(v, onset, segment) for v, onset, segment in hopf_points(setup, reach, max_speed)
+             if any(segment is s for s in overlapping)]
     hopf = [hopf_point(model, setup, v, onset, segment) for v, onset, segment in found]
     branches: list[Branch] = []
     reached: list[tuple[float, float, int]] = []  # (V, frequency, set) of branch ends
@@ -279,7 +316,9 @@ def direction_branches(model: NonlinearModel, setup: WindSetup,
                abs(point.frequency - w) < 0.05 * w and s == point.segment.set_index
                for v, w, s in reached):
             continue
-        branch = continue_branch(model, setup, point, speed_range, settings, sensors)
+        widened = (min(low, point.speed) - BRANCH_MARGIN,
+                   max(high, point.speed) + BRANCH_MARGIN)
+        branch = continue_branch(model, setup, point, widened, settings, sensors)
         branches.append(branch)
         if branch.end == "returned_to_rest" and branch.points:
             last = branch.points[-1]
