@@ -37,7 +37,6 @@ package imports this module.
 
 from __future__ import annotations
 
-import collections
 import difflib
 import functools
 import gc
@@ -428,20 +427,25 @@ class GallopMonitorNode(Node):
         self._done_guard = self.create_guard_condition(self._publish_done)
         self._worker = AnalysisWorker(self._health, p["health_queue_depth"],
                                       self._done_guard.trigger)
-        # Per window submitted and not yet applied, in order: from when the fleet message
-        # shows its damping reserve [ns] (None: its stay has no design speed), and its
-        # place in the recording (None: not recording).
-        self._in_flight: collections.deque[tuple] = collections.deque()
+        # Per window submitted and not yet applied, by (sensor key, log time of the sample
+        # that cut it): [from when the fleet message shows its damping reserve [ns] (None:
+        # its stay has no design speed, or it was waited for in vain), its place in the
+        # recording (None: not recording)].
+        self._in_flight: dict[tuple[str, int], list] = {}
         self._health.catch_up = self._catch_up
 
     def _catch_up(self, t_ns: int) -> None:
         """Before a fleet message at ``t_ns``: apply every window whose reserve it must show
         (:meth:`FleetHealth.fleet_column`), waiting for the worker if its analysis lags a
-        whole step behind (at most ``CATCH_UP_TIMEOUT`` per window; then the window is
-        late, counted), so that the node's rows are a replay's."""
+        whole step behind, so that the node's rows are a replay's. A wait that lasts
+        ``CATCH_UP_TIMEOUT`` gives up on the windows due: they are late (counted when they
+        are applied) and not waited for again."""
         while self._worker is not None and any(
-                due is not None and due <= t_ns for due, _ in self._in_flight):
+                item[0] is not None and item[0] <= t_ns for item in self._in_flight.values()):
             if not self._worker.wait_result(CATCH_UP_TIMEOUT):
+                for item in self._in_flight.values():
+                    if item[0] is not None and item[0] <= t_ns:
+                        item[0] = None
                 return
             self._publish_done()
 
@@ -452,7 +456,7 @@ class GallopMonitorNode(Node):
             # The window in analysis when the node stops is published and recorded: its
             # samples are in the recording, and a replay of it analyses that window too.
             self._publish_done()
-            for _, slot in self._in_flight:  # dropped unanalysed by the stop
+            for _, slot in self._in_flight.values():  # dropped unanalysed by the stop
                 if self._recorder is not None:
                     self._recorder.close_slot(slot)
             self._in_flight.clear()
@@ -462,7 +466,7 @@ class GallopMonitorNode(Node):
         """Analysed windows, on the executor thread: health values, levels, alerts."""
         failures = []
         for entry, result, t_ns, failure in self._worker.take() if self._worker else ():
-            _, slot = self._in_flight.popleft()  # the worker answers in submission order
+            _, slot = self._in_flight.pop((entry.key, t_ns), (None, None))
             if result is None:
                 failures.append(f"stay {entry.name}: window analysis failed: {failure}")
                 if self._recorder is not None:
@@ -512,7 +516,7 @@ class GallopMonitorNode(Node):
                 if self._health.stay_of(entry).design_speed > 0.0:
                     due = t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
                 slot = None if self._recorder is None else self._recorder.reserve_window(t_ns)
-                self._in_flight.append((due, slot))
+                self._in_flight[(entry.key, t_ns)] = [due, slot]
 
     # -- inputs -------------------------------------------------------------
 

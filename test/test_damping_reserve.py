@@ -184,3 +184,33 @@ def test_the_fleet_message_shows_each_windows_least_reserve_from_one_step_after_
             assert math.isnan(value)
     assert rows > 100  # the 40 minutes hold three steps after the first cut
     assert health["damping_reserve"]["level"] == "WARN"
+
+
+def test_two_accelerometers_of_a_stay_must_share_its_design_speed(tmp_path):
+    params = vn.rh.write_params(tmp_path / "p.yaml", stays={vn.STAY: {
+        "cable_file": "package://cable_gallop_ros/config/cables/seed_2c.yaml",
+        "accelerometer": {"topic": "a1", "rate": 2.0, "design_speed": 25.0},
+        "accelerometer_2": {"topic": "a2", "rate": 2.0, "design_speed": 0.0}}})
+    with pytest.raises(UserError, match=r"accelerometer_2\.design_speed = 0\.0 differs from "
+                       r"stays\.seed_2c\.accelerometer\.design_speed = 25\.0"):
+        vn.replay_health(vn.BAGS / "vibration_calm.mcap", params)
+
+
+def test_an_infinite_demand_is_written_as_json(calm_slice, tmp_path, monkeypatch):
+    """Where no damping suffices the demand is infinite: the replay's JSON says "inf" for
+    it and "-inf" for the reserve (JSON has no infinity) and the level is WARN."""
+    import json
+
+    from cable_gallop_ros.replay.results import dumps
+    from cable_gallop_ros.vibration import health as health_module
+
+    monkeypatch.setattr(health_module, "window_demand",
+                        lambda stay, window, speed: dict.fromkeys(stay.labels, math.inf))
+    params = vn.vibration_params(tmp_path / "p.yaml", topic=f"{vn.STAY}/accel",
+                                 window=600.0, step=600.0, design_speed=25.0)
+    summary = vn.replay_health(calm_slice, params)
+    mine = json.loads(dumps(summary))["health"][vn.STAY]
+    assert mine["damping_demand"] == dict.fromkeys(LABELS, "inf")
+    measured = [m for m in mine["damping_reserve"]["by_mode"].values() if m["structural"]]
+    assert measured and all(m["reserve"] == "-inf" for m in measured)
+    assert mine["damping_reserve"]["level"] == "WARN"

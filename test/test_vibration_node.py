@@ -592,3 +592,103 @@ def test_the_worker_can_be_waited_for_a_result():
     finally:
         health.gate.set()
         worker.stop()
+
+
+class _FakeNode:
+    """The node's window bookkeeping (_in_flight, _publish_done, _catch_up,
+    _stop_health) on a stand-in: a worker, a recorder, a session that records each
+    window's health at its cut."""
+
+    def __init__(self, worker, recorder) -> None:
+        from cable_gallop_ros import node as node_module
+
+        self._node = node_module.GallopMonitorNode
+        self._worker, self._recorder, self._in_flight = worker, recorder, {}
+        self.session = self
+        self.finished = []
+
+    def finish(self, entry, result, t_ns) -> None:
+        self.finished.append(t_ns)
+        self._recorder.record_health(entry.name, [("tension", float(t_ns))], t_ns)
+
+    def get_logger(self):
+        return None
+
+    def _publish_done(self) -> None:
+        self._node._publish_done(self)
+
+    def catch_up(self, t_ns: int) -> None:
+        self._node._catch_up(self, t_ns)
+
+    def stop(self) -> None:
+        self._node._stop_health(self)
+
+    def submit(self, entry, job, t_ns: int, due: int | None = None) -> bool:
+        if not self._worker.submit(entry, job, t_ns):
+            return False
+        self._in_flight[(entry.key, t_ns)] = [due, self._recorder.reserve_window(t_ns)]
+        return True
+
+
+def test_stopping_with_windows_waiting_records_the_one_analysed_at_its_place(tmp_path):
+    """A stop with a full queue: the window in analysis is applied and recorded at its
+    cut, the waiting ones are dropped (their places closed empty), and the recording
+    stays in log-time order."""
+    from cable_gallop_ros.recording import OutputRecorder
+    from cable_gallop_ros.vibration.fleet import AnalysisWorker, StayHealth
+
+    health = SlowHealth()
+    worker = AnalysisWorker(health, 2, lambda: None)
+    recorder = OutputRecorder(tmp_path / "r.mcap", "/m")
+    node = _FakeNode(worker, recorder)
+    a = StayHealth("a", "a/accel", None, 0.05)
+    for k, t in enumerate((10, 20, 30)):
+        recorder.record_input("/m/a/accel", "std_msgs/msg/Float64", encode_float64(t), t)
+        assert node.submit(a, f"w{k}", t)
+        if k == 0:
+            assert health.started.wait(5.0)  # w0 in analysis, w1 and w2 waiting
+    recorder.record_input("/m/a/accel", "std_msgs/msg/Float64", encode_float64(40), 40)
+    threading.Timer(0.2, health.gate.set).start()
+    node.stop()
+    recorder.close()
+    report = ReadReport()
+    messages = [(m.topic, m.log_time) for m in read_bag(tmp_path / "r.mcap", report)]
+    assert node.finished == [10] and node._in_flight == {}
+    assert messages == [("/m/a/accel", 10), ("/m/a/tension", 10), ("/m/a/accel", 20),
+                        ("/m/a/accel", 30), ("/m/a/accel", 40)]
+    assert report.non_monotonic == 0
+
+
+def test_a_fleet_message_waits_for_a_due_window_once(tmp_path, monkeypatch):
+    """The fleet message due after a window's step waits for its analysis; one that
+    comes in time is applied first; after a wait in vain the window is late and the
+    following messages do not wait for it again."""
+    import time
+
+    from cable_gallop_ros import node as node_module
+    from cable_gallop_ros.recording import OutputRecorder
+    from cable_gallop_ros.vibration.fleet import AnalysisWorker, StayHealth
+
+    monkeypatch.setattr(node_module, "CATCH_UP_TIMEOUT", 0.3)
+    health = SlowHealth()
+    worker = AnalysisWorker(health, 4, lambda: None)
+    node = _FakeNode(worker, OutputRecorder(tmp_path / "r.mcap", "/m"))
+    a = StayHealth("a", "a/accel", None, 0.05)
+    try:
+        assert node.submit(a, "w0", 10, due=100)
+        node.catch_up(50)  # not due yet: no wait
+        assert node.finished == [] and not health.gate.is_set()
+        threading.Timer(0.1, health.gate.set).start()
+        node.catch_up(100)  # due: waits for it, applies it
+        assert node.finished == [10]
+        health.gate.clear()
+        assert node.submit(a, "w1", 20, due=110)
+        started = time.monotonic()
+        for t in (200, 300, 400):
+            node.catch_up(t)
+        waited = time.monotonic() - started
+        assert 0.25 < waited < 0.6  # one timeout, not three
+        assert node._in_flight[(a.key, 20)][0] is None  # late: not waited for again
+    finally:
+        health.gate.set()
+        worker.stop()

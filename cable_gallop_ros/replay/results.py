@@ -30,6 +30,7 @@ from ..files import OutputFile, printable
 from ..monitor import Level, LevelChange, StayResult, StaySpec, Update, WindAverage
 from ..outputs import CSV_COLUMNS, CSV_FIELDS, CSV_TEXT, CsvColumn
 from ..recording import FleetMessages, OutputRecorder
+from ..report_json import json_ready
 from ..status import change_record
 from ..vector.monitor import BlockOutput
 from ..vibration.fleet import FleetHealth
@@ -342,10 +343,10 @@ def health_summary(health: FleetHealth, windows: dict[str, list[dict[str, float]
             "last": mine[-1] if mine else {}, "input": first["input"]}
         # the latest window's damping demand for V_design and the reserve against it
         latest = None if stay.last is None else stay.last[0]
-        out[stay.name].update({
-            "design_speed": stay.sensors[0].monitor.settings.design_speed,
+        out[stay.name].update(json_ready({  # an infinite demand: "inf", reserve "-inf"
+            "design_speed": stay.design_speed,
             "damping_demand": None if latest is None else latest.demand,
-            "damping_reserve": None if latest is None else latest.reserve})
+            "damping_reserve": None if latest is None else latest.reserve}))
         if len(stay.sensors) > 1:
             out[stay.name]["sensors"] = inputs
     return out

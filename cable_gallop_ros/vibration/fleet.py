@@ -520,6 +520,14 @@ class FleetHealth:
         self.wind = WindHistory(max([s.accumulator.window for *_, s in configured],
                                     default=1.0))
         by_stay: dict[str, StayVibration] = {}
+        first_speed: dict[str, tuple[str, float]] = {}
+        for stay, prefix, _, settings in configured:
+            key, speed = first_speed.setdefault(stay.name, (prefix, settings.design_speed))
+            if settings.design_speed != speed:
+                raise InputError(
+                    f"stays.{stay.name}.{prefix}design_speed = {settings.design_speed!r} "
+                    f"differs from stays.{stay.name}.{key}design_speed = {speed!r}: V_design "
+                    "is one speed per stay (give each accelerometer the same, or 0 to all)")
         for stay, prefix, values, settings in configured:
             model = self._model(stay, models, log)
             if settings.design_speed > 0.0:
@@ -761,9 +769,14 @@ class AnalysisWorker:
         """Let the window in analysis finish, drop the waiting ones, end the thread."""
         while True:
             try:
+                self._jobs.get_nowait()
+            except Exception:  # noqa: BLE001 - queue.Empty: none waits any more
+                break
+        while True:
+            try:
                 self._jobs.put_nowait(None)
                 break
-            except self._full:
+            except self._full:  # the worker is between two gets: make room again
                 try:
                     self._jobs.get_nowait()
                 except Exception:  # noqa: BLE001 - queue.Empty: the worker took it
