@@ -691,9 +691,10 @@ class FleetHealth:
         self._fleet_time = t_ns
         out = np.full(self._stay_count, np.nan)
         for index, stay in self._reserve_stays:
-            pending = stay.fleet_pending
-            while pending and pending[0][0] <= t_ns:
-                stay.fleet_reserve = pending.pop(0)[1]
+            due = [item for item in stay.fleet_pending if item[0] <= t_ns]
+            if due:  # the latest due (a stay's sensors may have different steps)
+                stay.fleet_reserve = max(due, key=lambda item: item[0])[1]
+                stay.fleet_pending = [item for item in stay.fleet_pending if item[0] > t_ns]
             out[index] = stay.fleet_reserve
         return out
 
