@@ -416,3 +416,61 @@ def test_speed_conversion_model_refuses_stays_without_one_profile(profiles, mess
 
     with pytest.raises(ParameterError, match=message):
         MonitorSettings.from_parameters(_values(speed_conversion="model"), profiles)
+
+
+# -- the arithmetic kept cheap: the same numbers ------------------------------------
+
+
+def test_interpolation_rows_are_the_barycentric_formula(seed_modes):
+    """The rows of ChebyshevGrid.interpolation are the barycentric formula written out
+    here (a full pass for the targets on a node), bit for bit, on and off the nodes."""
+    grid = seed_modes[0].grid
+    nodes = grid.nodes
+    targets = np.concatenate([np.random.default_rng(3).uniform(0.0, 1.0, 300), nodes,
+                              [0.0, 1.0, 0.5, np.nextafter(0.5, 1.0)]])
+    weights = (-1.0) ** np.arange(len(nodes))
+    weights[[0, -1]] *= 0.5
+    difference = targets[:, None] - nodes[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expected = weights / difference
+        expected = expected / expected.sum(axis=1, keepdims=True)
+    exact = difference == 0.0
+    expected[exact.any(axis=1)] = exact[exact.any(axis=1)].astype(float)
+    assert np.array_equal(grid.interpolation(targets), expected)
+
+
+def test_expanded_cubic_weights_reproduce_the_shifted_cubic():
+    """sum_l w_l r^l equals sum_i c_i (delta + r)^i (the shift of the cubic pieces)."""
+    from cable_gallop_ros.mechanics.span_wind import _expanded
+
+    rng = np.random.default_rng(5)
+    coefficients = rng.normal(size=(3, 40, 4))  # (q, p, i)
+    delta, r = rng.uniform(-0.5, 0.5, 40), rng.uniform(-0.3, 0.3, 40)
+    weights = _expanded(coefficients, delta)  # (p, q, l)
+    shifted = sum(coefficients[:, :, i].T * (delta + r)[:, None] ** i for i in range(4))
+    powers = r[:, None, None] ** np.arange(4)
+    assert np.allclose((weights * powers).sum(axis=-1), shifted, rtol=0, atol=1e-13)
+
+
+def test_a_set_valid_on_no_yaw_piece_changes_nothing(seed_config, galerkin, seed_span):
+    """At theta = 20 deg the calibrated set (yaw 29-31 deg) holds nowhere on the span:
+    with it the damping is the generic set's alone, to rounding; and a speed asked
+    alone (kept between calls) gives the value it gives a fresh evaluator (the batch's
+    to rounding), in a fresh array every time."""
+    span = seed_span(WindModel(profile=EN1991_II, local_inclination=True))
+    c = seed_config
+    both = span.damping(galerkin, c.aero_sets, math.radians(20.0),
+                        diameter=c.cable.diameter, kinematic_viscosity=c.kinematic_viscosity)
+    generic = span.damping(galerkin, c.aero_sets[1:], math.radians(20.0),
+                           diameter=c.cable.diameter,
+                           kinematic_viscosity=c.kinematic_viscosity)
+    speeds = np.linspace(4.0, 40.0, 37)
+    expected = generic(speeds)
+    assert np.allclose(both(speeds), expected, rtol=1e-13, atol=1e-13 * np.abs(expected).max())
+    fresh = span.damping(galerkin, c.aero_sets, math.radians(20.0),
+                         diameter=c.cable.diameter, kinematic_viscosity=c.kinematic_viscosity)
+    alone = both(speeds[7:8])
+    assert np.array_equal(alone, fresh(speeds[7:8]))
+    assert np.allclose(alone, both(speeds)[7:8], rtol=1e-13, atol=1e-18)
+    alone[...] = 0.0
+    assert np.array_equal(both(speeds[7:8]), fresh(speeds[7:8]))

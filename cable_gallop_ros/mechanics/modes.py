@@ -13,6 +13,7 @@ operator is one dense matrix on the interior nodes.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,16 +80,24 @@ class ChebyshevGrid:
         formula with the Chebyshev-Lobatto weights (stable at any order); a target on a
         node gives that node's value exactly."""
         targets = np.asarray(targets, dtype=float)
+        difference = targets[:, None] - self.nodes[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rows = self._barycentric_weights / difference
+            rows = rows / rows.sum(axis=1, keepdims=True)
+        # targets on a node (the nodes increase: found by bisection, not by a full pass)
+        at = np.minimum(np.searchsorted(self.nodes, targets), len(self.nodes) - 1)
+        hit = np.flatnonzero(self.nodes[at] == targets)
+        if len(hit):
+            rows[hit] = 0.0
+            rows[hit, at[hit]] = 1.0
+        return rows
+
+    @functools.cached_property
+    def _barycentric_weights(self) -> np.ndarray:
+        """(-1)^j, halved at both ends: the barycentric weights of the Lobatto nodes."""
         weights = (-1.0) ** np.arange(len(self.nodes))
         weights[[0, -1]] *= 0.5
-        difference = targets[:, None] - self.nodes[None, :]
-        exact = difference == 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rows = weights / difference
-            rows = rows / rows.sum(axis=1, keepdims=True)
-        hit = exact.any(axis=1)
-        rows[hit] = exact[hit].astype(float)
-        return rows
+        return weights
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,8 @@ _ROOT_STEPS = 60  # at most, locating an edge along the span (8 to 12 suffice)
 _ROOT_TOLERANCE = 4e-16  # relative step on the abscissa of an edge: converged
 _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings are found
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
+_SINGLE_KEPT = 16  # single-speed results kept per direction
+_BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,9 @@ class SpanWind:
         self._gauss: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._moment_grids: dict[int, _MomentGrid] = {}
         self._moment_psi: dict[tuple, np.ndarray] = {}
+        # k_v(s) and phi(s) do not depend on the wind direction: kept per grid of s (the
+        # fine, yaw and moment grids recur at every direction of a table)
+        self._along: dict[tuple, object] = {}
         self.speed_factors(np.linspace(0.0, 1.0, 257))  # refuses a stay below the ground
 
     # -- the wind along the span ---------------------------------------------------
@@ -133,19 +138,33 @@ class SpanWind:
         return self.wind.profile.lower_anchorage_height + rise
 
     def speed_factors(self, s: np.ndarray) -> np.ndarray:
-        """k_v(s) = U(s) / V [-] at nondimensional arc lengths s."""
+        """k_v(s) = U(s) / V [-] at nondimensional arc lengths s (do not modify the
+        result: grids that recur are computed once)."""
         s = np.asarray(s, dtype=float)
         if self.wind.profile is None:
             return np.full(s.shape, float(self.wind.speed_factor))
-        return self.wind.profile.factor(self.heights(s))
+        return self._kept("k_v", s, lambda x: self.wind.profile.factor(self.heights(x)))
 
     def inclinations(self, s: np.ndarray) -> np.ndarray:
         """Inclination [rad] of the cable axis at s: the tangent's with
-        ``local_inclination``, else the chord's."""
+        ``local_inclination``, else the chord's (do not modify the result)."""
         s = np.asarray(s, dtype=float)
         if not self.wind.local_inclination:
             return np.full(s.shape, self.static.cable.chord_inclination)
-        return self.static.tangent_angle(s * self.static.cable.cable_length)
+        return self._kept("phi", s, lambda x: self.static.tangent_angle(
+            x * self.static.cable.cable_length))
+
+    def _kept(self, name: str, s: np.ndarray, compute) -> np.ndarray:
+        """``compute(s)``, kept for arrays of s of 16 points or more (the grids; the
+        root finders' few points vary from call to call)."""
+        if s.size < 16:
+            return compute(s)
+        key = (name, s.tobytes())
+        if key not in self._along:
+            kept = np.asarray(compute(s))
+            kept.setflags(write=False)
+            self._along[key] = kept
+        return self._along[key]
 
     @property
     def reference_speed_factor(self) -> float:
@@ -285,12 +304,17 @@ class SpanDamping:
         self._reynolds_per_speed = [diameter / c.viscosity(kinematic_viscosity)
                                     for c in self.sets]
         self._shared: dict = {}
+        self._single: dict[float, np.ndarray] = {}  # results at one speed, by V
+        self._grid = span.moment_grid(galerkin.labels)
         self.yaw_cuts = self._yaw_cuts()
         # which sets are valid by yaw on each piece between yaw cuts (constant there)
         edges = np.concatenate([[0.0], self.yaw_cuts, [1.0]])
         _, beta = span.wind_angles_at(self.theta, 0.5 * (edges[:-1] + edges[1:]))
         self._yaw_valid = [np.asarray(c.is_valid(beta), dtype=bool) for c in self.sets]
-        self._moments = [self._running_integrals(k) for k in range(len(self.sets))]
+        # a set that no yaw piece admits decides nowhere on the span at any speed: it
+        # needs no running integrals, and its Reynolds edges cut nothing
+        self._moments = [self._running_integrals(k) if self._yaw_valid[k].any() else None
+                         for k in range(len(self.sets))]
         self.constant = None
         if not any(c.has_reynolds or c.has_reynolds_box for c in self.sets):
             self.constant = self(np.array([1.0]))[0]
@@ -423,25 +447,26 @@ class SpanDamping:
         monotony (+1, -1, 0) and a cubic spline of it (None if not finite): rho(s) of a
         set in that basis less its constant log10(b / nu)."""
         key = ("shape", basis)
-        if key not in self._shared:
+        # in the total basis rho(s) is log10 k_v(s), the same at every direction
+        store = self.span._along if basis != "normal" else self._shared
+        if key not in store:
             from scipy.interpolate import CubicSpline  # on use: loading a model needs none
 
             fine = np.linspace(0.0, 1.0, _FINE_POINTS)
-            _, beta = self.span.wind_angles_at(self.theta, fine)
             value = self.span.speed_factors(fine)
             if basis == "normal":
-                value = value * np.cos(beta)
+                value = value * np.cos(self.span.wind_angles_at(self.theta, fine)[1])
             with np.errstate(divide="ignore"):
                 table = np.log10(value)
             steps = np.diff(table)
             finite = bool(np.all(np.isfinite(table)))
             # rho(s) is smooth (k_v, cos beta of a catenary): a cubic spline on the fine
             # table is exact to ~1e-15 and far cheaper than the wind angles
-            self._shared[key] = {
+            store[key] = {
                 "fine": table,
                 "monotone": 1 if np.all(steps > 0.0) else -1 if np.all(steps < 0.0) else 0,
                 "spline": CubicSpline(fine, table) if finite else None}
-        return self._shared[key]
+        return store[key]
 
     def _running_integrals(self, index: int) -> dict:
         """Set ``index``'s running integrals H[q, l](s) = int_0^s sum_m T_m a_mq
@@ -466,7 +491,9 @@ class SpanDamping:
             shape = self._log_shape(c.basis)  # rho differs between sets by a constant
             offset = math.log10(self._reynolds_per_speed[index])
             out["fine_rho"] = shape["fine"] + offset
+            out["fine_low"], out["fine_high"] = out["fine_rho"].min(), out["fine_rho"].max()
             out["monotone"] = shape["monotone"]
+            out["offset"] = offset
             out["rho_spline"] = (None if shape["spline"] is None else
                                  lambda x, spline=shape["spline"]: spline(x) + offset)
         mixed = np.einsum("gmq,gmij->gqij", a, density)
@@ -493,12 +520,11 @@ class SpanDamping:
         log_speed = np.log10(np.maximum(speeds, _LEAST_SPEED))
         rows, cuts = [], []
         for index, moments in enumerate(self._moments):
-            if not len(moments["targets"]):
+            if moments is None or not len(moments["targets"]):
                 continue
-            fine = moments["fine_rho"]
             row, target = np.nonzero(
-                (log_speed[:, None] + fine.min() <= moments["targets"][None, :])
-                & (moments["targets"][None, :] <= log_speed[:, None] + fine.max()))
+                (log_speed[:, None] + moments["fine_low"] <= moments["targets"][None, :])
+                & (moments["targets"][None, :] <= log_speed[:, None] + moments["fine_high"]))
             if len(row):
                 wanted = moments["targets"][target] - log_speed[row]  # rho at the cut
                 found, cut = self._crossings(index, moments, wanted)
@@ -529,13 +555,13 @@ class SpanDamping:
         h = 1.0 / (len(fine) - 1)
         if moments["monotone"]:
             ascending = fine if moments["monotone"] > 0 else fine[::-1]
-            cell = np.clip(np.searchsorted(ascending, wanted) - 1, 0, len(fine) - 2)
+            cell = _clip(np.searchsorted(ascending, wanted) - 1, 0, len(fine) - 2)
             if moments["monotone"] < 0:
                 cell = len(fine) - 2 - cell
             slope = (fine[cell + 1] - fine[cell]) / h
-            s = np.clip(cell * h + (wanted - fine[cell]) / slope, cell * h, (cell + 1) * h)
+            s = _clip(cell * h + (wanted - fine[cell]) / slope, cell * h, (cell + 1) * h)
             s = s - (self._rho(index, moments, s) - wanted) / slope
-            return np.arange(len(wanted)), np.clip(s, 0.0, 1.0)
+            return np.arange(len(wanted)), _clip(s, 0.0, 1.0)
         gap = fine[None, :] - wanted[:, None]
         which, cell = np.nonzero((gap[:, :-1] < 0.0) != (gap[:, 1:] < 0.0))
         if not len(which):
@@ -559,9 +585,20 @@ class SpanDamping:
         yaw_piece = np.searchsorted(self.yaw_cuts, middle)
         owner = np.full(middle.shape, NO_SET, dtype=np.int64)
         rho = []
+        shapes: dict[str, np.ndarray] = {}  # sets of one basis share the spline
         for index, c in enumerate(self.sets):
             moments = self._moments[index]
-            rho.append(self._rho(index, moments, middle) if "rho0" in moments else None)
+            if moments is None:  # valid on no yaw piece
+                rho.append(None)
+                continue
+            if "rho0" not in moments:
+                rho.append(None)
+            elif moments["rho_spline"] is None:
+                rho.append(self._rho(index, moments, middle))
+            else:
+                if c.basis not in shapes:
+                    shapes[c.basis] = self._log_shape(c.basis)["spline"](middle)
+                rho.append(shapes[c.basis] + moments["offset"])
             holds = self._yaw_valid[index][yaw_piece]
             if c.has_reynolds_box:
                 y = log_speed + rho[index]
@@ -587,12 +624,21 @@ class SpanDamping:
 
     def __call__(self, speeds: np.ndarray) -> np.ndarray:
         speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+        if len(speeds) == 1:  # an onset is described at the same speed several times
+            key = float(speeds[0])
+            if key not in self._single:
+                if len(self._single) >= _SINGLE_KEPT:
+                    self._single.pop(next(iter(self._single)))
+                self._single[key] = self._damping(speeds)
+            return self._single[key].copy()
+        return self._damping(speeds)
+
+    def _damping(self, speeds: np.ndarray) -> np.ndarray:
         n = self.galerkin.size
         edges = self.piece_edges(speeds)
-        low, high = edges[:, :-1].ravel(), edges[:, 1:].ravel()
-        row = np.repeat(np.arange(len(speeds)), edges.shape[1] - 1)
-        keep = high > low
-        low, high, row = low[keep], high[keep], row[keep]
+        wide = edges[:, 1:] > edges[:, :-1]  # the pieces (padding has no width)
+        low, high = edges[:, :-1][wide], edges[:, 1:][wide]
+        row = np.nonzero(wide)[0]
         middle = 0.5 * (low + high)
         log_speeds = np.log10(np.maximum(speeds, _LEAST_SPEED))
         owner, rho = self._piece_owners(log_speeds[row], middle)
@@ -600,16 +646,22 @@ class SpanDamping:
             bad = speeds[row[np.flatnonzero(owner == NO_SET)[0]]]
             raise InputError(f"no coefficient set holds part of the span at V = {bad:g} m/s "
                              "(outside the assessed speeds)")
-        grid = self.span.moment_grid(self.galerkin.labels)
+        grid = self._grid
+        # H(high) - H(low) as one product: the difference of the interpolation rows
+        # (65 columns) is far cheaper than that of the integrals (hundreds). A row's
+        # pieces are consecutive, so each distinct edge is interpolated once.
+        points = np.concatenate([np.ones((len(speeds), 1), dtype=bool), wide], axis=1)
+        at_edges = grid.interpolation(edges[points])
+        follows = np.concatenate([np.zeros((len(speeds), 1), dtype=bool), wide],
+                                 axis=1)[points][1:]  # the edge ends a piece of its row
+        differences = (at_edges[1:] - at_edges[:-1])[follows]
         out = np.zeros((len(speeds), n * n))
         for index, moments in enumerate(self._moments):
-            mine = np.flatnonzero(owner == index)
+            mine = np.flatnonzero(owner == index) if moments is not None else ()
             if not len(mine):
                 continue
             running = moments["running"].reshape(len(grid.nodes), -1)
-            # H(high) - H(low) as one product: the difference of the interpolation rows
-            # (65 columns) is far cheaper than that of the integrals (hundreds)
-            rows = grid.interpolation(high[mine]) - grid.interpolation(low[mine])
+            rows = differences if len(mine) == len(owner) else differences[mine]
             change = (rows @ running).reshape(
                 (len(mine),) + moments["running"].shape[1:3] + (n * n,))
             pieces = moments["pieces"]
@@ -618,25 +670,35 @@ class SpanDamping:
             else:
                 log_speed = log_speeds[row[mine]]
                 y = log_speed + rho[index][mine]
-                k = np.clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
-                            len(pieces.breaks) - 2)
+                k = _clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
+                          len(pieces.breaks) - 2)
                 delta = log_speed + moments["rho0"] - pieces.breaks[k]
                 weights = _expanded(pieces.coefficients[:, k, :], delta)  # (p, q, l)
                 contribution = np.einsum("pql,pqlx->px", weights, change)
-            starts = np.flatnonzero(np.diff(row[mine], prepend=-1))  # rows are sorted
-            out[row[mine][starts]] += np.add.reduceat(contribution, starts, axis=0)
+            mine_rows = row[mine]
+            starts = np.flatnonzero(np.concatenate(  # rows are sorted
+                ([True], mine_rows[1:] != mine_rows[:-1])))
+            out[mine_rows[starts]] += np.add.reduceat(contribution, starts, axis=0)
         return self.galerkin.aero_scale * out.reshape(len(speeds), n, n)
+
+
+def _clip(values: np.ndarray, low, high) -> np.ndarray:
+    """np.clip of values without NaN (the same result, without its per-call cost)."""
+    return np.minimum(np.maximum(values, low), high)
 
 
 def _expanded(coefficients: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """The cubic sum_i c_i (delta + r)^i as sum_l w_l r^l: weights w (p, q, l) from
     coefficients (q, p, 4) (ascending) and shifts delta (p,)."""
     c = np.moveaxis(coefficients, 1, 0)  # (p, q, i)
-    weights = np.zeros(c.shape)
+    powers = [delta ** k for k in range(4)]
+    shifts = np.zeros((len(delta), 4, 4))  # (p, i, j): delta^(i - j) for j <= i, else 0
     for i in range(4):
         for j in range(i + 1):
-            weights[:, :, j] += c[:, :, i] * math.comb(i, j) * (delta ** (i - j))[:, None]
-    return weights
+            shifts[:, i, j] = powers[i - j]
+    terms = c[:, :, :, None] * _BINOMIAL * shifts[:, None]  # c_i C(i, j) delta^(i-j)
+    # summed over i in increasing order from 0, as a running sum would
+    return ((0.0 + terms[:, :, 0]) + terms[:, :, 1]) + terms[:, :, 2] + terms[:, :, 3]
 
 
 def _root(function, low: np.ndarray, high: np.ndarray) -> np.ndarray:
