@@ -32,7 +32,9 @@ from .mechanics.wind_profile import (
     EN1991_TERRAIN,
     NTC2018_TERRAIN,
     PROFILE_CODES,
+    TerrainSector,
     WindProfile,
+    sector_problem,
 )
 from .yaml_fields import ConfigError, Fields, check_schema, read_yaml_mapping
 
@@ -316,44 +318,84 @@ def _wind_model(wind: Fields, cable: CableProperties) -> tuple[WindModel, float]
         return WindModel(speed_factor=factor, local_inclination=local), factor
     section = wind.section("profile")
     section.allow_only("code", "terrain_category", "exponent", "lower_anchorage_height",
-                       "reference_height")
+                       "reference_height", "sectors")
     code = section.text("code")
     if code not in PROFILE_CODES:
         raise section.fail("code", f"must be one of {', '.join(PROFILE_CODES)}, got "
                            f"{shown(code)}")
+    sectors: tuple[TerrainSector, ...] = ()
     category = exponent = None
-    if code == "power":
-        if section.has("terrain_category"):
-            raise section.fail("terrain_category", "is not used by a power law (give exponent)")
-        exponent = section.number("exponent", low=0.0, low_open=True, high=0.6)
+    if section.has("sectors"):
+        for key in ("terrain_category", "exponent"):
+            if section.has(key):
+                raise section.fail(key, "is given per sector when there are sectors (one "
+                                   "terrain: no sectors)")
+        sectors = _terrain_sectors(section, code)
     else:
-        if section.has("exponent"):
-            raise section.fail("exponent", f"is not used by {code} (give terrain_category)")
-        raw = section.data.get("terrain_category")
-        category = str(raw) if isinstance(raw, int) and not isinstance(raw, bool) else raw
-        known = NTC2018_TERRAIN if code == "NTC2018" else EN1991_TERRAIN
-        if category not in known:
-            raise section.fail("terrain_category", f"must be one of {', '.join(known)} for "
-                               f"{code}, got {shown(raw)}")
+        category, exponent = _terrain(section, code)
     reference = (section.number("reference_height", low=0.1, high=1000.0, unit="m")
                  if section.has("reference_height") else None)
     profile = WindProfile(
         code=code, terrain_category=category, exponent=exponent, reference_height=reference,
         lower_anchorage_height=section.number("lower_anchorage_height", low=0.0, high=2000.0,
-                                              unit="m"))
+                                              unit="m"), sectors=sectors)
     static = solve_static(cable)  # the shape gives the heights
     s = np.linspace(0.0, 1.0, 257) * cable.cable_length
     heights = profile.lower_anchorage_height + static.position(s)[1]
     if not np.all(heights > 0.0):
         raise section.fail("lower_anchorage_height", f"puts the stay's lowest point at "
                            f"{heights.min():.2f} m, not above the ground")
-    factors = profile.factor(heights)
-    middle = float(profile.factor(profile.lower_anchorage_height + static.position(
-        np.array([REFERENCE_POINT * cable.cable_length]))[1])[0])
-    if not (low < factors.min() and factors.max() <= high):
-        raise section.fail("code", f"gives k_v from {factors.min():.3g} to {factors.max():.3g} "
-                           f"along the span, outside ({low:g}, {high:g}]")
-    return WindModel(profile=profile, local_inclination=local), middle
+    middle_height = profile.lower_anchorage_height + static.position(
+        np.array([REFERENCE_POINT * cable.cable_length]))[1]
+    middles = []
+    for terrain in profile.terrains().values():
+        factors = terrain.factor(heights)
+        middles.append(float(terrain.factor(middle_height)[0]))
+        if not (low < factors.min() and factors.max() <= high):
+            raise section.fail("code", f"gives k_v from {factors.min():.3g} to "
+                               f"{factors.max():.3g} along the span, outside ({low:g}, {high:g}]")
+    # the uniform comparison's k_v(1/2): the largest of the sectors (with sectors)
+    return WindModel(profile=profile, local_inclination=local), max(middles)
+
+
+def _terrain(fields: Fields, code: str) -> tuple[str | None, float | None]:
+    """(terrain_category, exponent) of a profile or a sector of it, as ``code`` takes it."""
+    if code == "power":
+        if fields.has("terrain_category"):
+            raise fields.fail("terrain_category", "is not used by a power law (give exponent)")
+        return None, fields.number("exponent", low=0.0, low_open=True, high=0.6)
+    if fields.has("exponent"):
+        raise fields.fail("exponent", f"is not used by {code} (give terrain_category)")
+    raw = fields.data.get("terrain_category")
+    category = str(raw) if isinstance(raw, int) and not isinstance(raw, bool) else raw
+    known = NTC2018_TERRAIN if code == "NTC2018" else EN1991_TERRAIN
+    if category not in known:
+        raise fields.fail("terrain_category", f"must be one of {', '.join(known)} for "
+                          f"{code}, got {shown(raw)}")
+    return category, None
+
+
+def _terrain_sectors(section: Fields, code: str) -> tuple[TerrainSector, ...]:
+    """``profile.sectors``: [{from_deg, to_deg, terrain_category | exponent}, ...] covering
+    the circle of wind directions theta once, in increasing direction."""
+    raw = section.data["sectors"]
+    if not isinstance(raw, list) or not raw:
+        raise section.fail("sectors", "must be a non-empty list of {from_deg, to_deg, "
+                           "terrain_category (or exponent)}")
+    sectors = []
+    for k, entry in enumerate(raw):
+        if not isinstance(entry, dict):
+            raise section.fail(f"sectors[{k}]", "must be a mapping {from_deg, to_deg, "
+                               "terrain_category (or exponent)}")
+        fields = Fields(entry, section.path, f"{section.prefix}sectors[{k}].")
+        fields.allow_only("from_deg", "to_deg", "terrain_category", "exponent")
+        start = fields.number("from_deg", low=-360.0, high=360.0, unit="deg")
+        end = fields.number("to_deg", low=-360.0, high=720.0, unit="deg")
+        sectors.append(TerrainSector(start, end, *_terrain(fields, code)))
+    problem = sector_problem(tuple(sectors))
+    if problem:
+        raise section.fail(f"sectors{problem[0]}", problem[1])
+    return tuple(sectors)
 
 
 def _aero_references(fields: Fields, path: Path, check_drag: bool

@@ -33,7 +33,7 @@ from .mechanics.galerkin import FAMILY_INDEX, GalerkinModel, parse_mode_labels
 from .mechanics.hopf import HOPF_TYPES
 from .mechanics.postcritical import AmplitudeTable
 from .mechanics.span_wind import WindModel
-from .mechanics.wind_profile import WindProfile
+from .mechanics.wind_profile import TerrainSector, WindProfile
 from .yaml_fields import ConfigError
 
 MODEL_FORMAT = "cable_gallop_ros.model"
@@ -239,6 +239,9 @@ class _Reader:
     def get(self, data: dict, field: str, kind: type | tuple):
         node = data
         for part in field.split("."):
+            if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+                node = node[int(part)]  # an entry of a list, by its position
+                continue
             if not isinstance(node, dict) or part not in node:
                 raise self.fail(field, "is missing")
             node = node[part]
@@ -477,13 +480,25 @@ def _wind_model(p: dict, r: _Reader, speed_factor: float) -> WindModel:
         raise r.fail("wind_model.kind", "must be 'uniform' or 'profile'")
     raw = r.get(p, "wind_model.profile", dict)
     known = {"code", "terrain_category", "exponent", "lower_anchorage_height",
-             "reference_height"}
+             "reference_height", "sectors"}  # sectors: optional, newer files only
     if set(raw) - known:
         raise r.fail("wind_model.profile", f"has unknown fields {sorted(set(raw) - known)}")
 
     def optional(key: str, kind: type):
         return r.optional(p, f"wind_model.profile.{key}", kind) if key in raw else None
 
+    sectors = []
+    for k, entry in enumerate(r.get(p, "wind_model.profile.sectors", list)
+                              if "sectors" in raw else []):
+        where = f"wind_model.profile.sectors.{k}"
+        if not isinstance(entry, dict) or set(entry) - {"from_deg", "to_deg",
+                                                        "terrain_category", "exponent"}:
+            raise r.fail(where, "must be a mapping of from_deg, to_deg and "
+                         "terrain_category or exponent")
+        sectors.append(TerrainSector(
+            r.get(p, f"{where}.from_deg", float), r.get(p, f"{where}.to_deg", float),
+            *(r.optional(p, f"{where}.{key}", kind) if key in entry else None
+              for key, kind in (("terrain_category", str), ("exponent", float)))))
     try:
         profile = WindProfile(
             code=r.get(p, "wind_model.profile.code", str),
@@ -491,7 +506,8 @@ def _wind_model(p: dict, r: _Reader, speed_factor: float) -> WindModel:
                                          float),
             terrain_category=optional("terrain_category", str),
             exponent=optional("exponent", float),
-            reference_height=optional("reference_height", float))
+            reference_height=optional("reference_height", float),
+            sectors=tuple(sectors))
     except UserError as exc:
         raise r.fail("wind_model.profile", str(exc)) from None
     return WindModel(profile=profile, local_inclination=local)

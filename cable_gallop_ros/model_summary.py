@@ -9,19 +9,24 @@ import numpy as np
 
 from .mechanics.aero import horizontal_wind_local, wind_angles
 from .mechanics.angles import direction_from_theta, wrap_two_pi
+from .mechanics.sector_wind import SectorSpans
 from .mechanics.span_wind import SpanWind
 from .mechanics.stability import CriticalPoint
 from .model_file import PrecomputedModel
-from .precompute import span_of_model
+from .precompute import span_at, span_of_model
 from .report_json import json_number
 
 
-def wind_model_summary(model: PrecomputedModel, span: SpanWind | None = None) -> dict:
+def wind_model_summary(model: PrecomputedModel,
+                       span: SpanWind | SectorSpans | None = None) -> dict:
     """The wind model of ``model`` as ``precompute --json`` reports it: kind, k_v at the
     lower anchorage side's least, mid-span and largest along the span, whether the local
-    inclination is used and the yaw angles along the span at the design direction [deg]."""
+    inclination is used and the yaw angles along the span at the design direction [deg]
+    (with terrain sectors: in the design direction's sector, and each sector with its
+    k_v at mid-span)."""
     theta = math.radians(model.design_point["theta_deg"])
-    span = span if span is not None else span_of_model(model)
+    every = span if span is not None else span_of_model(model)
+    span = span_at(every, theta)
     if span is None:
         k_v = np.full(3, model.speed_factor)
         _, beta = wind_angles(horizontal_wind_local(theta, model.inclination))
@@ -37,6 +42,10 @@ def wind_model_summary(model: PrecomputedModel, span: SpanWind | None = None) ->
            "beta_range_deg": [float(np.degrees(beta.min())), float(np.degrees(beta.max()))]}
     if model.wind_model.profile is not None:
         out["profile"] = model.wind_model.profile.to_json()
+    if isinstance(every, SectorSpans):
+        out["sectors"] = [{**sector.to_json(), "k_v_mid": every.spans[
+            sector.terrain].reference_speed_factor}
+            for sector in model.wind_model.profile.sectors]
     return out
 
 
@@ -46,7 +55,7 @@ def along_span_ranges(model: PrecomputedModel, theta: float, speed: float,
     wind speed at the cable U(s) [m/s] and Reynolds number of ``coefficients`` (in its own
     basis, at the local yaw) along the span, as [low, high] (equal ends for the uniform
     wind at the chord); Reynolds None without a set."""
-    span = span_of_model(model)
+    span = span_at(span_of_model(model), theta)
     if span is None:
         k_v = np.array([model.speed_factor])
         _, beta = wind_angles(horizontal_wind_local(theta, model.inclination))

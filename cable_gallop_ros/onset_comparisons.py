@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from .config import CableConfig
+from .errors import InputError
 from .mechanics.directions import DirectionProblem, stability_problem_at
 from .precompute import galerkin_for, require, solve_cable, span_for, wind_models_for
 from .report_json import onset_set_name, windows_json
@@ -74,10 +75,14 @@ def compare_wind_models(config: CableConfig, kinds: list[str],
     (not assessed)}}], ``design_point``: {kind: the same}}; V_cr inf: no onset.
     """
     settings = config.settings
+    models = wind_models_for(config, kinds)
+    if any(m.profile is not None and m.profile.sectors for m in models.values()):
+        raise InputError("the wind-model comparison reads one terrain at reduced angles; "
+                         "this wind.profile has terrain sectors: compare a copy of the cable "
+                         "file per terrain (its terrain_category instead of sectors)")
     labels = list(settings.modes)
     static, in_plane, out_of_plane = solve_cable(config, labels)
     galerkin = galerkin_for(config, in_plane, out_of_plane, labels)
-    models = wind_models_for(config, kinds)
     spans = {kind: span_for(dataclasses.replace(config, wind_model=model), static, in_plane,
                             out_of_plane) for kind, model in models.items()}
 

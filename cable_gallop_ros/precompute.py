@@ -27,6 +27,7 @@ from .mechanics.direction_table import build_direction_table
 from .mechanics.directions import DirectionProblem, stability_problem_at
 from .mechanics.galerkin import GalerkinModel, build_galerkin, mode_counts
 from .mechanics.modes import ChebyshevGrid, LinearModes, solve_modes
+from .mechanics.sector_wind import SectorSpans
 from .mechanics.span_wind import SpanWind, WindModel
 from .model_file import ModelFileError, PrecomputedModel, canonical_json
 from .report_json import onset_set_name, segments_json, windows_json
@@ -190,16 +191,30 @@ def build_model(config: CableConfig, modes: list[str] | None = None, progress=No
 
 
 def span_for(config: CableConfig, static: StaticConfiguration, in_plane: LinearModes,
-             out_of_plane: LinearModes) -> SpanWind | None:
-    """The wind along the span of ``config`` (None for the paper's uniform wind)."""
+             out_of_plane: LinearModes) -> SpanWind | SectorSpans | None:
+    """The wind along the span of ``config`` (None for the paper's uniform wind; one
+    per terrain with terrain sectors)."""
     if not config.wind.along_span:
         return None
     shapes = {label: shape for family in (in_plane, out_of_plane)
               for label, shape in zip(family.labels(), family.shapes)}
-    return SpanWind(static, config.wind, in_plane.grid, shapes)
+    return _span(static, config.wind, in_plane.grid, shapes)
 
 
-def span_of_model(model: PrecomputedModel) -> SpanWind | None:
+def _span(static: StaticConfiguration, wind: WindModel, grid: ChebyshevGrid,
+          shapes: dict) -> SpanWind | SectorSpans:
+    if wind.profile is not None and wind.profile.sectors:
+        return SectorSpans(static, wind, grid, shapes)
+    return SpanWind(static, wind, grid, shapes)
+
+
+def span_at(span: SpanWind | SectorSpans | None, theta: float) -> SpanWind | None:
+    """The wind along the span at the actual wind angle ``theta`` [rad]: with terrain
+    sectors that of the sector holding it (on a boundary, the one beginning there)."""
+    return span.containing(theta) if isinstance(span, SectorSpans) else span
+
+
+def span_of_model(model: PrecomputedModel) -> SpanWind | SectorSpans | None:
     """The wind along the span of a loaded model, rebuilt from its cable description and
     its mode shapes (None for the uniform wind).
 
@@ -216,7 +231,7 @@ def span_of_model(model: PrecomputedModel) -> SpanWind | None:
                              "collocation nodes")
     shapes = {label: np.asarray(entry["shape"], dtype=float)
               for label, entry in model.modes.items() if label != "nodes"}
-    return SpanWind(solve_static(config.cable), model.wind_model, grid, shapes)
+    return _span(solve_static(config.cable), model.wind_model, grid, shapes)
 
 
 def with_aero_sets(config: CableConfig, paths: list[str]) -> CableConfig:
@@ -283,7 +298,7 @@ def stability_at(model: PrecomputedModel, theta: float,
     margin and its windows always come from one side.
     """
     galerkin = model.galerkin if modes is None else model.galerkin.subset(list(modes))
-    span = span_of_model(model)
+    span = span_at(span_of_model(model), theta)
 
     def at(yaw_sets=None) -> DirectionProblem:
         return stability_problem_at(galerkin, model.aero_sets, model.inclination,
@@ -361,10 +376,12 @@ def with_amplitude_table(model: PrecomputedModel, thetas_deg: np.ndarray, speeds
 
 
 def _design_point(galerkin: GalerkinModel, labels: list[str], config: CableConfig,
-                  span: SpanWind | None = None) -> dict:
-    """V_cr and windows of each report case, and of the model, at the design direction."""
+                  span: SpanWind | SectorSpans | None = None) -> dict:
+    """V_cr and windows of each report case, and of the model, at the design direction
+    (with terrain sectors: its own sector's)."""
     settings = config.settings
     theta = math.radians(settings.design_theta_deg)
+    span = span_at(span, theta)
 
     def at(modes: list[str]) -> DirectionProblem:
         return stability_problem_at(galerkin.subset(modes), config.aero_sets,

@@ -15,6 +15,7 @@ the conservative copy).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ from .directions import (
     yaw_set_indices,
 )
 from .galerkin import GalerkinModel
+from .sector_wind import SectorSpans
 from .span_wind import SpanWind
 from .stability import DEFAULT_MAX_SPEED, OnsetSearch
 
@@ -289,7 +291,7 @@ def build_direction_table(
     damping_max_speed: float = 60.0,
     progress: Callable[[int, int | None], None] | None = None,
     required_nodes: Sequence[float] = (),
-    span: SpanWind | None = None,
+    span: SpanWind | SectorSpans | None = None,
 ) -> DirectionTable:
     """Build the adaptive V_cr and damping table over theta_r in [0, 90] deg.
 
@@ -313,7 +315,10 @@ def build_direction_table(
             design direction, so the table holds their direct solve exactly.
         span: the wind along the span (:func:`.directions.stability_problem_at`), or None.
             Its sets change along the span, not at yaw edges of the chord: the reduced
-            range is one interval.
+            range is one interval. With a terrain per sector (:class:`.sector_wind.
+            SectorSpans`) each node holds the envelope of the terrains of the four
+            directions it stands for (:func:`_envelope`), and the folded sector
+            boundaries cut the range (a double node where the terrains change).
     """
     sets = as_coefficient_sets(coefficient_sets)
     required = [float(fold_theta(t)) for t in required_nodes]
@@ -327,32 +332,48 @@ def build_direction_table(
         if solves >= MAX_SOLVES:
             raise InputError(f"the direction table needs more than {MAX_SOLVES} direct "
                              "solves to meet its tolerance: loosen direction_tolerance")
-        problem = stability_problem_at(model, sets, inclination, speed_factor, theta,
-                                       diameter=diameter,
-                                       kinematic_viscosity=kinematic_viscosity,
-                                       yaw_sets=set_index, span=span)
+        if sectored:  # set_index holds the terrains of the interval
+            node = _envelope([_solved_node(stability_problem_at(
+                model, sets, inclination, speed_factor, theta, diameter=diameter,
+                kinematic_viscosity=kinematic_viscosity, span=span.spans[key]), max_speed)
+                for key in set_index])
+        else:
+            node = _solved_node(stability_problem_at(
+                model, sets, inclination, speed_factor, theta, diameter=diameter,
+                kinematic_viscosity=kinematic_viscosity, yaw_sets=set_index, span=span),
+                max_speed)
         solves += 1
         if progress is not None:
             progress(solves, None)
-        node = solved[theta, set_index] = _solved_node(problem, max_speed)
+        solved[theta, set_index] = node
         return node
 
     builder = _Builder(solve, tolerance, relative_tolerance)
-    edges = [0.0, *([] if span is not None else _set_breakpoints(sets, inclination)),
-             HALF_PI]
+    sectored = isinstance(span, SectorSpans)
+    if sectored:  # the terrains of a node's four directions change at these angles
+        cuts = sorted({float(fold_theta(b)) for b in span.boundaries()} - {0.0, HALF_PI})
+    else:
+        cuts = [] if span is not None else _set_breakpoints(sets, inclination)
+    edges = [0.0, *cuts, HALF_PI]
     nodes: list[_Node] = []
     max_step = math.radians(max_step_deg)
+    previous = None
     for low, high in zip(edges[:-1], edges[1:]):
         _, beta = wind_angles(horizontal_wind_local(0.5 * (low + high), inclination))
-        valid = tuple(range(len(sets))) if span is not None else yaw_set_indices(
-            sets, float(beta))
+        if sectored:
+            valid = span.image_terrains(0.5 * (low + high))
+        else:
+            valid = tuple(range(len(sets))) if span is not None else yaw_set_indices(
+                sets, float(beta))
         if not valid:
             part = [_outside_node(t, inclination) for t in (low, high)]
         else:
             part = builder.interval(low, high, valid, max_step, required)
-        if nodes and nodes[-1].problem.yaw_sets == part[0].problem.yaw_sets:
-            part = part[1:]  # same sets on both sides of this edge: no jump here
+        if nodes and (previous == valid if sectored
+                      else nodes[-1].problem.yaw_sets == part[0].problem.yaw_sets):
+            part = part[1:]  # same sets (terrains) on both sides of this edge: no jump
         nodes += part
+        previous = valid
     nodes = _merge_jumps(nodes, inclination, builder.tolerance)
     return _table(nodes, sets, max_speed, damping_speed_step, damping_max_speed,
                   tolerance, relative_tolerance, progress)
@@ -377,6 +398,80 @@ def _solved_node(problem: DirectionProblem, max_speed: float) -> _Node:
         return _Node(problem.theta, problem, search, STABLE_TO_LIMIT, math.inf, -1)
     return _Node(problem.theta, problem, search, ASSESSED, search.critical_speed,
                  search.critical.branch, search.window_top)
+
+
+@dataclass(frozen=True)
+class _Envelope:
+    """The conservative reading of several problems at one reduced angle (one per
+    terrain that the angle's four directions see): the least damping, assessed where all
+    are; the sets, segments and onset of the problem with the least V_cr (``chosen``).
+    It answers what :func:`_table` asks of a :class:`DirectionProblem`."""
+
+    theta: float
+    alpha: float
+    beta: float
+    problems: tuple[DirectionProblem, ...]
+    chosen: int
+
+    @property
+    def yaw_sets(self) -> tuple[int, ...]:
+        return self.problems[self.chosen].yaw_sets
+
+    @property
+    def set_index(self) -> int:
+        return self.problems[self.chosen].set_index
+
+    @property
+    def held_below(self) -> float:
+        return self.problems[self.chosen].held_below
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        """The speeds [m/s] at which every problem is assessed (nan, nan: none)."""
+        ranges = [p.speed_range for p in self.problems]
+        low, high = max(r[0] for r in ranges), min(r[1] for r in ranges)
+        return (low, high) if low <= high else (math.nan, math.nan)
+
+    @property
+    def segments(self):
+        """The chosen problem's segments within :attr:`speed_range`."""
+        low, high = self.speed_range
+        return tuple(dataclasses.replace(x, low=max(x.low, low), high=min(x.high, high))
+                     for x in self.problems[self.chosen].segments
+                     if x.high >= low and x.low <= high)
+
+    def least_damping_ratio(self, speeds: np.ndarray) -> np.ndarray:
+        """The least over the problems (nan where any is not assessed)."""
+        return np.minimum.reduce([p.least_damping_ratio(speeds) for p in self.problems])
+
+
+def _envelope(nodes: list[_Node]) -> _Node:
+    """One node of the terrains' nodes at one angle, on the safe side of each: not
+    assessed if one is not, else the union of their unstable windows (V_cr the least,
+    the top the highest), the least damping, the onset of the least V_cr. One node is
+    itself (a single terrain gives its own table, bit for bit)."""
+    if len(nodes) == 1:
+        return nodes[0]
+    first = nodes[0]
+    if any(n.status == OUTSIDE_AERO_DATA for n in nodes):
+        return _Node(first.theta, _outside(first.problem), None, OUTSIDE_AERO_DATA,
+                     math.nan, -1)
+    chosen = min(range(len(nodes)), key=lambda k: (nodes[k].speed, -nodes[k].top))
+    problem = _Envelope(first.theta, first.problem.alpha, first.problem.beta,
+                        tuple(n.problem for n in nodes), chosen)
+    windows: list[list[float]] = []
+    for low, high in sorted(w for n in nodes for w in n.search.windows):
+        if windows and low <= windows[-1][1]:
+            windows[-1][1] = max(windows[-1][1], high)
+        else:
+            windows.append([low, high])
+    best = nodes[chosen]
+    search = OnsetSearch(tuple((a, b) for a, b in windows), best.search.search_range,
+                         best.search.critical)
+    if not windows:
+        return _Node(first.theta, problem, search, STABLE_TO_LIMIT, math.inf, -1)
+    return _Node(first.theta, problem, search, ASSESSED, windows[0][0], best.branch,
+                 windows[-1][1])
 
 
 def _merge_jumps(nodes: list[_Node], inclination: float,
@@ -404,8 +499,8 @@ def _merge_jumps(nodes: list[_Node], inclination: float,
                            wind_angles(horizontal_wind_local(middle, inclination)))
             for node in (left, right):
                 node.theta = middle
-                p = node.problem
-                node.problem = DirectionProblem(middle, alpha, beta, p.yaw_sets, p.segments)
+                node.problem = dataclasses.replace(node.problem, theta=middle, alpha=alpha,
+                                                   beta=beta)
                 merged.append(node)
         k = run + 1
     return merged
