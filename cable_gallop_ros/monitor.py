@@ -57,7 +57,13 @@ from .margin import (
     spread_values_batch,
     window_position,
 )
-from .mechanics.angles import TWO_PI, reading_offset, theta_from_direction, wrap_two_pi
+from .mechanics.angles import (
+    TWO_PI,
+    direction_from_theta,
+    reading_offset,
+    theta_from_direction,
+    wrap_two_pi,
+)
 from .mechanics.wind_profile import WindProfile, profile_factor
 from .pairing import NS_PER_S, InputStatistics, PairingSettings, WindPairing
 from .parameters import ParameterError
@@ -106,6 +112,9 @@ class MonitorSettings:
         speed_limit: readings above this are rejected as implausible [m/s].
         speed_factor: V = speed_factor * measured mean speed.
         not_assessed_level: diagnostic level shown for NOT_ASSESSED ("OK" or "WARN").
+        speed_sectors: with ``speed_conversion: model`` and terrain sectors, V / measured
+            speed by the mean direction (:class:`SpeedSectors`; ``speed_factor`` is then
+            not used); None otherwise. Not a node parameter: it comes from the models.
     """
 
     direction_units: str = parameters.BY_NAME["direction_units"].default
@@ -122,37 +131,56 @@ class MonitorSettings:
     speed_limit: float = parameters.BY_NAME["speed_limit"].default
     speed_factor: float = parameters.BY_NAME["speed_factor"].default
     not_assessed_level: str = parameters.BY_NAME["not_assessed_level"].default
+    speed_sectors: SpeedSectors | None = None
 
     def __post_init__(self) -> None:
         problems = validate_settings(self)
         if problems:
             raise ParameterError("; ".join(problems))
 
+    @property
+    def conversion(self) -> float | SpeedSectors:
+        """V / measured speed: the factor, or the factors by direction."""
+        return self.speed_factor if self.speed_sectors is None else self.speed_sectors
+
+    def reference_speed(self, measured: float, direction_from: float) -> float:
+        """V [m/s] of a mean measured speed [m/s] from mean direction [rad]."""
+        if self.speed_sectors is None:
+            return measured * self.speed_factor
+        return float(measured * self.speed_sectors.at(np.array([direction_from]))[0])
+
     @classmethod
     def from_parameters(cls, values: dict,
-                        profiles: Mapping[str, WindProfile | None] | None = None
-                        ) -> MonitorSettings:
+                        profiles: Mapping[str, WindProfile | None] | None = None,
+                        bearings: Mapping[str, float] | None = None) -> MonitorSettings:
         """The settings of node parameter ``values`` (names of :mod:`parameters`).
 
         ``speed_factor`` is the parameter of that name with ``speed_conversion:
         factor``, 1 / c_m(anemometer_height) with ``profile``, and 1 / k_v(anemometer_height)
         of the stays' own wind profile with ``model``: ``profiles`` maps each stay to the
         profile its model was precomputed with (``wind.profile``), the one definition of
-        V for both the model and the anemometer.
+        V for both the model and the anemometer. A profile with terrain sectors gives a
+        factor per compass sector (:class:`SpeedSectors`, from the stays' chord
+        ``bearings`` [rad]): the anemometer's V is read with the terrain of the wind's
+        mean direction, the model's own.
 
         Raises:
             ParameterError: naming every invalid parameter, or (``model``) a stay whose
-                model has no profile, or stays whose profiles differ.
+                model has no profile, or stays whose profiles differ (with sectors: by
+                compass direction).
         """
         values = parameters.check({name: values[name] for name in parameters.SETTINGS_NAMES})
-        kwargs = {f.name: values[f.name] for f in fields(cls)}
+        kwargs = {f.name: values[f.name] for f in fields(cls) if f.name != "speed_sectors"}
         if values["speed_conversion"] == "profile":
             kwargs["speed_factor"] = reference_speed_factor(
                 values["anemometer_height"], values["terrain_category"], values["wind_code"])
         elif values["speed_conversion"] == "model":
-            profile = shared_profile(profiles or {})
-            kwargs["speed_factor"] = 1.0 / float(
-                profile.factor(np.array([values["anemometer_height"]]))[0])
+            profile = shared_profile(profiles or {}, bearings)
+            height = np.array([values["anemometer_height"]])
+            if profile.sectors:
+                kwargs["speed_sectors"] = SpeedSectors.of_stays(profiles, bearings, height)
+            else:
+                kwargs["speed_factor"] = 1.0 / float(profile.factor(height)[0])
         return cls(**kwargs)
 
 
@@ -161,7 +189,96 @@ def validate_settings(s: MonitorSettings) -> list[str]:
 
     The rules are the parameter schema's (:mod:`parameters`), the node's own.
     """
-    return parameters.problems({f.name: getattr(s, f.name) for f in fields(s)})
+    return parameters.problems({f.name: getattr(s, f.name) for f in fields(s)
+                                if f.name != "speed_sectors"})
+
+
+@dataclass(frozen=True)
+class SpeedSectors:
+    """V / measured speed by the wind's mean direction: an anemometer reading in a
+    terrain sector is converted with that sector's profile, 1 / k_v(z_a).
+
+    Attributes:
+        starts: meteorological direction [rad] (blowing from, clockwise from north) in
+            [0, 2 pi) where each sector begins, increasing; a sector ends where the next
+            begins (the last where the first does).
+        factors: V / measured speed in each sector.
+    """
+
+    starts: tuple[float, ...]
+    factors: tuple[float, ...]
+
+    def at(self, direction_from: np.ndarray) -> np.ndarray:
+        """The factor at each mean direction [rad] (array in, array out); within
+        EDGE_TOLERANCE of a boundary the larger of its two sectors' (the higher V)."""
+        starts, factors = np.asarray(self.starts), np.asarray(self.factors)
+
+        def sector(d: np.ndarray) -> np.ndarray:
+            return factors[np.searchsorted(starts, wrap_two_pi(d), side="right") - 1]
+
+        d = np.asarray(direction_from, dtype=float)
+        return np.maximum(sector(d), np.maximum(sector(d - self.EDGE_TOLERANCE),
+                                                sector(d + self.EDGE_TOLERANCE)))
+
+    EDGE_TOLERANCE = 1e-9  # rad
+
+    def uncertain(self, direction_from: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """True where a direction within ``error`` [rad] of each may have another
+        factor (a boundary lies within it)."""
+        starts = np.asarray(self.starts)
+        gap = np.abs(wrap_two_pi(np.asarray(direction_from)[..., None] - starts + np.pi)
+                     - np.pi)
+        return np.any(gap <= np.asarray(error)[..., None] + 2.0 * self.EDGE_TOLERANCE,
+                      axis=-1)
+
+    @classmethod
+    def of_stays(cls, profiles: Mapping[str, WindProfile | None],
+                 bearings: Mapping[str, float] | None, height: np.ndarray) -> SpeedSectors:
+        """The factors of the stays' sectored profiles at anemometer ``height`` [m],
+        each stay's sectors (in its own wind angle theta) turned to compass directions by
+        its chord bearing; every stay must give the same ones.
+
+        Raises:
+            ParameterError: a stay without a bearing, or stays whose terrains differ at
+                some compass direction.
+        """
+        found: dict[str, SpeedSectors] = {}
+        for name, profile in profiles.items():
+            if bearings is None or name not in bearings:
+                raise ParameterError(f"speed_conversion model: stay {name}'s terrain "
+                                     "sectors need its chord bearing")
+            factors = {key: 1.0 / float(p.factor(height)[0])
+                       for key, p in profile.terrains().items()}
+            pairs = sorted((float(direction_from_theta(math.radians(x.from_deg),
+                                                       bearings[name])),
+                            factors[x.terrain]) for x in profile.sectors)
+            merged = [pairs[0]]
+            for start, factor in pairs[1:]:
+                if factor != merged[-1][1]:
+                    merged.append((start, factor))
+            if len(merged) > 1 and merged[-1][1] == merged[0][1]:
+                merged.pop(0)  # the last sector runs on through north into the first's
+            found[name] = cls(tuple(a for a, _ in merged), tuple(b for _, b in merged))
+        names = sorted(found)
+        first = found[names[0]]
+        for name in names[1:]:
+            if not first.same_as(found[name]):
+                raise ParameterError(
+                    f"speed_conversion model: stays {names[0]} and {name} have different "
+                    "terrains at some compass direction (their sectors, turned by their "
+                    "chord bearings, differ); one anemometer gives one V only for one "
+                    "terrain per direction")
+        return first
+
+    def same_as(self, other: SpeedSectors) -> bool:
+        """The same factor at every direction (boundaries within 1e-9 rad)."""
+        probe = np.concatenate([np.asarray(self.starts), np.asarray(other.starts)])
+        middles = []
+        edges = np.sort(np.unique(probe))
+        for a, b in zip(edges, np.append(edges[1:], edges[0] + TWO_PI)):
+            middles.append(0.5 * (a + b))
+        middles = np.array(middles)
+        return bool(np.array_equal(self.at(middles), other.at(middles)))
 
 
 def pairing_settings(s: MonitorSettings) -> PairingSettings:
@@ -179,8 +296,17 @@ def stay_profiles(stays: Sequence[StaySpec]) -> dict[str, WindProfile | None]:
     return {stay.name: stay.evaluator.model.wind_model.profile for stay in stays}
 
 
-def shared_profile(profiles: Mapping[str, WindProfile | None]) -> WindProfile:
-    """The one wind profile of every stay's model (``speed_conversion: model``).
+def stay_bearings(stays: Sequence[StaySpec]) -> dict[str, float]:
+    """Each stay's chord bearing [rad] (lower to upper anchorage), which turns its
+    model's wind angle theta into compass directions."""
+    return {stay.name: stay.evaluator.chord_bearing for stay in stays}
+
+
+def shared_profile(profiles: Mapping[str, WindProfile | None],
+                   bearings: Mapping[str, float] | None = None) -> WindProfile:
+    """The one wind profile of every stay's model (``speed_conversion: model``); with
+    terrain sectors, the first stay's (:meth:`SpeedSectors.of_stays` compares them by
+    compass direction).
 
     Raises:
         ParameterError: no stays, a model without a profile, or two different profiles.
@@ -193,7 +319,10 @@ def shared_profile(profiles: Mapping[str, WindProfile | None]) -> WindProfile:
         raise ParameterError(
             f"speed_conversion model: the models of {', '.join(missing)} were precomputed "
             "with a uniform wind (no wind.profile); use speed_conversion factor or profile")
-    distinct = {repr(p.to_json()): name for name, p in profiles.items()}
+    # with sectors the stays' sectors in theta may differ (other bearings) for one terrain
+    # per compass direction: their heights, code and reference must still agree
+    distinct = {repr({**p.to_json(), "sectors": bool(p.sectors)}) if p.sectors
+                else repr(p.to_json()): name for name, p in profiles.items()}
     if len(distinct) > 1:
         raise ParameterError(
             "speed_conversion model: the stays' models have different wind profiles ("
@@ -607,7 +736,7 @@ class WindMonitor:
         return WindAverage(
             time_ns=t_ns,
             measured_speed=measured,
-            reference_speed=measured * self.settings.speed_factor,
+            reference_speed=self.settings.reference_speed(measured, direction),
             direction_from=direction,
             direction_sigma=sigma,
             samples=n,

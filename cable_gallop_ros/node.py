@@ -64,7 +64,7 @@ from .bag import BagError
 from .bag.encoding import decode_scalar, encode_diagnostic_array
 from .errors import UserError
 from .files import printable
-from .monitor import MonitorSettings, WindMonitor, stay_profiles
+from .monitor import MonitorSettings, WindMonitor, stay_bearings, stay_profiles
 from .node_publishing import NodeOutputs
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
 from .ros_process import ros_process
@@ -163,7 +163,9 @@ class GallopMonitorNode(Node):
         stays = load_stays(self._params, log=self.get_logger().info)
         self._health = FleetHealth(stays, self._params)
         self._profiles = stay_profiles(stays)
-        settings = MonitorSettings.from_parameters(self._params.values, self._profiles)
+        self._bearings = stay_bearings(stays)
+        settings = MonitorSettings.from_parameters(self._params.values, self._profiles,
+                                                   self._bearings)
         p = self._params.values
         label = self.get_fully_qualified_name() if p["diagnostics_use_fqn"] else self.get_name()
         self._input_type = f"std_msgs/msg/{p['input_type']}"
@@ -293,7 +295,7 @@ class GallopMonitorNode(Node):
             return SetParametersResult(successful=True)
         try:
             MonitorSettings.from_parameters(self._params.with_values(ours).values,
-                                            self._profiles)
+                                            self._profiles, self._bearings)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -307,8 +309,8 @@ class GallopMonitorNode(Node):
         if not ours:
             return
         self._params = self._params.with_values(ours)
-        self.monitor.reconfigure(MonitorSettings.from_parameters(self._params.values,
-                                                                 self._profiles))
+        self.monitor.reconfigure(MonitorSettings.from_parameters(
+            self._params.values, self._profiles, self._bearings))
         self.get_logger().info(f"parameters changed: {', '.join(sorted(ours))}")
 
     # -- topics -------------------------------------------------------------

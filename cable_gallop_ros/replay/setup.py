@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .. import parameters
 from ..model_file import load_model
-from ..monitor import MonitorSettings, StaySpec, stay_profiles
+from ..monitor import MonitorSettings, StaySpec, stay_bearings, stay_profiles
 from ..package_data import package_file
 from ..parameters import NODE_NAME, NodeParameters, ParameterError, load_parameters_file
 from ..stays import load_stays
@@ -112,7 +112,9 @@ def replay_setup(params_path: str | Path | None = None, sets: list[str] = (),
                                 params.source)
     values = params.values
     stays = load_stays(params)
-    return ReplaySetup(stays, MonitorSettings.from_parameters(values, stay_profiles(stays)),
+    settings = MonitorSettings.from_parameters(values, stay_profiles(stays),
+                                               stay_bearings(stays))
+    return ReplaySetup(stays, settings,
                        DiagnosticsNaming(values["diagnostics_use_fqn"], values["hardware_id"],
                                          values["diagnostics_period"], values["output_rate"]),
                        params)

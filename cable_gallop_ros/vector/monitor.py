@@ -207,7 +207,7 @@ class VectorMonitor:
             self._last_pair, self._last_pair_tick = int(t[-1]), int(tick[-1])
         if self.exact or self.with_mean:
             wind = window_averages(t, speed, direction, clear, self._window_ns,
-                                   self.settings.speed_factor, self.window)
+                                   self.settings.conversion, self.window)
             results = []
             for stay in self.stays:
                 arrays = stay_arrays(stay.evaluator, wind, self.settings, self.with_mean)
@@ -228,7 +228,7 @@ class VectorMonitor:
         plan = WindowPlan(t, speed, direction, clear, self._window_ns, self.window)
         m = plan.m
         sums, error = plan.fast_sums()
-        wb = bounded_averages(t, sums, error, plan.count, settings.speed_factor)
+        wb = bounded_averages(t, sums, error, plan.count, settings.conversion)
         wind = wb.wind
         need = ~wb.known
         need[-1:] = True  # the window carried on needs the monitor's own sums
@@ -275,7 +275,7 @@ class VectorMonitor:
         segments[plan.segment_of[index]] = True
         sums = plan.sums(segments)
         exact = exact_averages(wind.time[index], sums[:, index], plan.count[index],
-                               self.settings.speed_factor)
+                               self.settings.conversion)
         for name in ("measured_speed", "reference_speed", "direction_from",
                      "direction_sigma"):
             getattr(wind, name)[index] = getattr(exact, name)

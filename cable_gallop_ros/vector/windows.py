@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mechanics.angles import TWO_PI, wrap_two_pi
+from ..monitor import SpeedSectors
 
 
 @dataclass
@@ -225,7 +226,7 @@ class WindowPlan:
 
 
 def exact_averages(time: np.ndarray, sums: np.ndarray, count: np.ndarray,
-                   speed_factor: float) -> Averages:
+                   speed_factor: float | SpeedSectors) -> Averages:
     """The monitor's averages from its running sums, bit for bit (math's hypot, log and
     atan2, which numpy's vectorised versions do not match in the last bit)."""
     mean = sums / count
@@ -235,11 +236,17 @@ def exact_averages(time: np.ndarray, sums: np.ndarray, count: np.ndarray,
     sigma = np.where(spread > 1e-14, np.sqrt(np.maximum(spread, 0.0)), 0.0)
     sigma = np.where(resultant <= 0.0, math.pi, sigma)
     angle = wrap_two_pi(_map(math.atan2, mean[2], mean[1]))
-    return Averages(time, mean[0], mean[0] * speed_factor, angle, sigma, count)
+    return Averages(time, mean[0], mean[0] * _factor(speed_factor, angle), angle, sigma,
+                    count)
+
+
+def _factor(speed_factor: float | SpeedSectors, angle: np.ndarray):
+    """V / measured speed: the monitor's (:meth:`MonitorSettings.reference_speed`)."""
+    return speed_factor.at(angle) if isinstance(speed_factor, SpeedSectors) else speed_factor
 
 
 def window_averages(time: np.ndarray, speed: np.ndarray, direction: np.ndarray,
-                    clear: np.ndarray, window_ns: int, speed_factor: float,
+                    clear: np.ndarray, window_ns: int, speed_factor: float | SpeedSectors,
                     state: WindowState) -> Averages:
     """The monitor's window averages after each new pair, bit for bit (see
     :class:`WindowPlan`); ``state`` is carried on."""
@@ -292,13 +299,14 @@ class WindBounds:
     known: np.ndarray
 
 
-def bounded_averages(time, sums, error, count, speed_factor: float) -> WindBounds:
+def bounded_averages(time, sums, error, count, speed_factor: float | SpeedSectors
+                     ) -> WindBounds:
     """:func:`exact_averages` with numpy, and how far from it the result can be, given
-    running sums within ``error`` (3, m) of the monitor's."""
+    running sums within ``error`` (3, m) of the monitor's. With factors by direction, a
+    pair whose direction bound reaches a sector boundary has no bound (computed
+    exactly)."""
     mean = sums / count
     mean_error = error / count + 2.0 * _EPS * np.abs(mean)
-    speed = mean[0] * speed_factor
-    speed_error = (mean_error[0] * speed_factor + 4.0 * _EPS * np.abs(speed)) + 1e-300
     resultant = np.hypot(mean[1], mean[2])
     r_error = mean_error[1] + mean_error[2] + 8.0 * _EPS * resultant
     r_low, r_high = resultant - r_error, resultant + r_error
@@ -313,6 +321,14 @@ def bounded_averages(time, sums, error, count, speed_factor: float) -> WindBound
         # unknown pairs are computed exactly; 0 keeps their arcs inside the bins' turns
         direction_error = np.where(known, (mean_error[1] + mean_error[2]) / r_low, 0.0)
     angle = wrap_two_pi(np.arctan2(mean[2], mean[1]))
+    if isinstance(speed_factor, SpeedSectors):
+        crossing = known & speed_factor.uncertain(angle, direction_error * (1.0 + 1e-9)
+                                                  + 1e-13)
+        known = known & ~crossing
+        direction_error = np.where(crossing, 0.0, direction_error)
+    factor = _factor(speed_factor, angle)
+    speed = mean[0] * factor
+    speed_error = (mean_error[0] * factor + 4.0 * _EPS * np.abs(speed)) + 1e-300
     # sigma_high stands for the deviation (only the bounds are used where not exact)
     wind = Averages(time, mean[0], speed, angle, sigma_high, count)
     return WindBounds(wind, speed - speed_error, speed + speed_error,
