@@ -44,7 +44,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # schema, the one pairing rule, the monitor, the output vocabulary
     ("monitor", ["parameter_schema", "sensors", "sensors.accelerometer", "sensors.load_cell",
                  "sensors.kinds",
-                 "parameters", "pairing", "monitor", "outputs"]),
+                 "parameters", "speed_conversion", "pairing", "monitor", "outputs"]),
     # the monitor over arrays (the vector engine's core)
     ("vector", ["vector", "vector.pairing", "vector.windows", "vector.arcs",
                 "vector.monitor"]),

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mechanics.angles import TWO_PI, wrap_two_pi
-from ..monitor import SpeedSectors
+from ..speed_conversion import SpeedSectors
 
 
 @dataclass
