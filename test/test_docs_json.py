@@ -190,9 +190,28 @@ def profile_model(work) -> tuple[Path, dict]:
                           "--modes", "v1,w1", "-o", path, cwd=work)
 
 
-def test_precompute(model, profile_model):
+@pytest.fixture(scope="module")
+def sector_model(work) -> dict:
+    """The shipped profile stay with a terrain per quarter of the wind angle (sea within
+    45 deg of the cable plane's normal, city within 45 deg of the plane), two modes and
+    a coarse table."""
+    text = (REPO / "config" / "cables" / "seed_2c_profile.yaml").read_text()
+    text = text.replace("../aero/", str(REPO / "config" / "aero") + "/").replace(
+        "    terrain_category: II\n", "    sectors:\n" + "".join(
+            f"      - {{from_deg: {a}, to_deg: {a + 90}, terrain_category: '{t}'}}\n"
+            for a, t in ((-45, "0"), (45, "IV"), (135, "0"), (225, "IV"))))
+    text = text.replace("direction_max_step_deg: 1.0", "direction_max_step_deg: 10.0").replace(
+        "direction_tolerance: 0.01", "direction_tolerance: 1.0")  # a coarse table: cheap
+    path = work / "sectors.yaml"
+    path.write_text(text)
+    return cli_json("precompute", path, "--modes", "v1,w1", "-o", work / "sectors.model.json",
+                    cwd=work)
+
+
+def test_precompute(model, profile_model, sector_model):
     assert profile_model[1]["wind_model"]["profile"]["code"] == "EN1991"
-    check("`precompute --json`", model[1], profile_model[1])
+    assert len(sector_model["wind_model"]["sectors"]) == 4
+    check("`precompute --json`", model[1], profile_model[1], sector_model)
 
 
 def test_margin(model, profile_model, work):
