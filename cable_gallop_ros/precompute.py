@@ -214,6 +214,15 @@ def span_at(span: SpanWind | SectorSpans | None, theta: float) -> SpanWind | Non
     return span.containing(theta) if isinstance(span, SectorSpans) else span
 
 
+def spans_at(span: SpanWind | SectorSpans | None, theta: float) -> list[SpanWind | None]:
+    """The winds along the span to assess at ``theta`` [rad]: one, or with terrain
+    sectors both neighbours' on a boundary (the caller reads the lower V_cr, as the
+    direction table's double node there does)."""
+    if isinstance(span, SectorSpans):
+        return [span.spans[key] for key in span.terrains_at(theta)]
+    return [span]
+
+
 def span_of_model(model: PrecomputedModel) -> SpanWind | SectorSpans | None:
     """The wind along the span of a loaded model, rebuilt from its cable description and
     its mode shapes (None for the uniform wind).
@@ -295,31 +304,31 @@ def stability_at(model: PrecomputedModel, theta: float,
 
     Exactly on a yaw edge of a set (where the table has a double node), the side with the
     lower V_cr, assessed before not assessed: the copy the table's lookup reads, so that a
-    margin and its windows always come from one side.
+    margin and its windows always come from one side. With terrain sectors, the terrain
+    of the direction's sector; on a boundary the lower V_cr of both sides, likewise.
     """
     galerkin = model.galerkin if modes is None else model.galerkin.subset(list(modes))
-    span = span_at(span_of_model(model), theta)
+    spans = spans_at(span_of_model(model), theta)
 
-    def at(yaw_sets=None) -> DirectionProblem:
+    def at(yaw_sets=None, span=spans[0]) -> DirectionProblem:
         return stability_problem_at(galerkin, model.aero_sets, model.inclination,
                                     model.speed_factor, theta, diameter=model.diameter,
                                     kinematic_viscosity=model.kinematic_viscosity,
                                     yaw_sets=yaw_sets, span=span)
 
+    def rank(problem: DirectionProblem) -> tuple[bool, float]:
+        search = problem.find_onsets(model.table.max_speed)
+        return (search is None, math.inf if search is None else search.critical_speed)
+
+    if spans[0] is not None:  # the sets change along the span, continuously: no yaw edge
+        return min((at(span=span) for span in spans), key=rank)
     here = at()
-    if span is not None:  # the sets change along the span, continuously: no yaw edge
-        return here
     on_edge = [k for k in here.yaw_sets
                if min(abs(abs(here.beta) - e) for e in model.aero_sets[k].valid_beta) < 1e-12]
     if not on_edge:
         return here
     candidates = [here] + [at(tuple(k for k in here.yaw_sets if k != edge))
                            for edge in on_edge]
-
-    def rank(problem: DirectionProblem) -> tuple[bool, float]:
-        search = problem.find_onsets(model.table.max_speed)
-        return (search is None, math.inf if search is None else search.critical_speed)
-
     return min(candidates, key=rank)
 
 
@@ -378,22 +387,28 @@ def with_amplitude_table(model: PrecomputedModel, thetas_deg: np.ndarray, speeds
 def _design_point(galerkin: GalerkinModel, labels: list[str], config: CableConfig,
                   span: SpanWind | SectorSpans | None = None) -> dict:
     """V_cr and windows of each report case, and of the model, at the design direction
-    (with terrain sectors: its own sector's)."""
+    (with terrain sectors: its own sector's; on a boundary the side of the lower V_cr)."""
     settings = config.settings
     theta = math.radians(settings.design_theta_deg)
-    span = span_at(span, theta)
+    spans = spans_at(span, theta)
 
-    def at(modes: list[str]) -> DirectionProblem:
+    def at(modes: list[str], span) -> DirectionProblem:
         return stability_problem_at(galerkin.subset(modes), config.aero_sets,
                                     config.cable.chord_inclination, config.speed_factor,
                                     theta, diameter=config.cable.diameter,
                                     kinematic_viscosity=config.kinematic_viscosity, span=span)
 
-    here = at(labels)
+    if len(spans) > 1:
+        def least(s) -> float:
+            search = at(labels, s).find_onsets(settings.max_speed)
+            return math.inf if search is None else search.critical_speed
+
+        spans = [min(spans, key=least)]
+    here = at(labels, spans[0])
     cases = []
     if here.assessed:
         for case in settings.report_cases:
-            search = require(at(list(case))).checked_onsets(settings.max_speed)
+            search = require(at(list(case), spans[0])).checked_onsets(settings.max_speed)
             onset = search.critical_speed
             cases.append({"modes": list(case), "V_cr": "inf" if math.isinf(onset) else onset,
                           "unstable_windows": windows_json(search),

@@ -103,6 +103,12 @@ def test_each_quarter_gives_its_own_terrains_results(models):
     # and the terrains differ there (the check above could not pass by accident)
     left, right = at_edge
     assert table.critical_speed[left] != table.critical_speed[right]
+    # the design direction (45 deg) lies on the boundary: its point is the lower side's,
+    # as the double node's conservative copy, and so is a direct solve there
+    lower = min((left, right), key=lambda k: table.critical_speed[k])
+    assert model.design_point["unstable_windows"][0][0] == table.critical_speed[lower]
+    here = precompute.stability_at(model, math.radians(45.0)).find_onsets(150.0)
+    assert here.critical_speed == table.critical_speed[lower]
 
 
 def test_a_node_seeing_two_terrains_holds_their_envelope(models):
@@ -156,7 +162,7 @@ def test_the_model_file_and_the_summary_record_the_sectors(models, tmp_path):
         == QUARTERS
     sea, city = summary["sectors"][0]["k_v_mid"], summary["sectors"][1]["k_v_mid"]
     assert sea > city > 1.0  # rougher terrain, slower wind at the stay
-    # the design direction (45 deg: the sector [45, 135) begins there) reads the city
+    # k_v at the design direction (45 deg) is the sector's holding it, [45, 135): the city
     assert summary["k_v_mid"] == pytest.approx(city, rel=1e-15)
     # a damaged sector list is refused, naming the field
     envelope = json.loads(path.read_text())

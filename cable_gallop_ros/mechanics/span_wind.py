@@ -35,6 +35,7 @@ bit).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -57,6 +58,8 @@ _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings a
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
 _SINGLE_KEPT = 16  # single-speed results kept per direction
 _BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
+_SHIFT = np.maximum(np.arange(4)[:, None] - np.arange(4)[None, :], 0)  # i - j, or 0
+_LOWER = (np.arange(4)[:, None] >= np.arange(4)[None, :]).astype(float)  # j <= i
 
 
 @dataclass(frozen=True)
@@ -633,6 +636,24 @@ class SpanDamping:
             return self._single[key].copy()
         return self._damping(speeds)
 
+    def _edge_rows(self, points: np.ndarray) -> np.ndarray:
+        """Interpolation rows of the moment grid at piece edges ``points``: the rows of
+        the edges every speed shares (0, 1 and the yaw cuts) are kept, not recomputed."""
+        fixed, rows = self._fixed_rows
+        at = np.minimum(np.searchsorted(fixed, points), len(fixed) - 1)
+        shared = fixed[at] == points
+        if not shared.any():
+            return self._grid.interpolation(points)
+        out = np.empty((len(points), rows.shape[1]))
+        out[shared] = rows[at[shared]]
+        out[~shared] = self._grid.interpolation(points[~shared])
+        return out
+
+    @functools.cached_property
+    def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        fixed = np.unique(np.concatenate([[0.0, 1.0], self.yaw_cuts]))
+        return fixed, self._grid.interpolation(fixed)
+
     def _damping(self, speeds: np.ndarray) -> np.ndarray:
         n = self.galerkin.size
         edges = self.piece_edges(speeds)
@@ -651,7 +672,7 @@ class SpanDamping:
         # (65 columns) is far cheaper than that of the integrals (hundreds). A row's
         # pieces are consecutive, so each distinct edge is interpolated once.
         points = np.concatenate([np.ones((len(speeds), 1), dtype=bool), wide], axis=1)
-        at_edges = grid.interpolation(edges[points])
+        at_edges = self._edge_rows(edges[points])
         follows = np.concatenate([np.zeros((len(speeds), 1), dtype=bool), wide],
                                  axis=1)[points][1:]  # the edge ends a piece of its row
         differences = (at_edges[1:] - at_edges[:-1])[follows]
@@ -690,12 +711,10 @@ def _clip(values: np.ndarray, low, high) -> np.ndarray:
 def _expanded(coefficients: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """The cubic sum_i c_i (delta + r)^i as sum_l w_l r^l: weights w (p, q, l) from
     coefficients (q, p, 4) (ascending) and shifts delta (p,)."""
-    c = np.moveaxis(coefficients, 1, 0)  # (p, q, i)
-    powers = [delta ** k for k in range(4)]
-    shifts = np.zeros((len(delta), 4, 4))  # (p, i, j): delta^(i - j) for j <= i, else 0
-    for i in range(4):
-        for j in range(i + 1):
-            shifts[:, i, j] = powers[i - j]
+    c = coefficients.transpose(1, 0, 2)  # (p, q, i)
+    powers = np.stack([delta ** k for k in range(4)], axis=-1)  # (p, k)
+    # (p, i, j): delta^(i - j) for j <= i, else 0 (the mask's exact 1 and 0)
+    shifts = powers[:, _SHIFT] * _LOWER
     terms = c[:, :, :, None] * _BINOMIAL * shifts[:, None]  # c_i C(i, j) delta^(i-j)
     # summed over i in increasing order from 0, as a running sum would
     return ((0.0 + terms[:, :, 0]) + terms[:, :, 1]) + terms[:, :, 2] + terms[:, :, 3]
