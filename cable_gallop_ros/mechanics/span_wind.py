@@ -59,6 +59,9 @@ _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coeffi
 _SINGLE_KEPT = 16  # single-speed results kept per direction
 _BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
 _SHIFT = np.maximum(np.arange(4)[:, None] - np.arange(4)[None, :], 0)  # i - j, or 0
+# (l, i, m): 1 where i = l + m (the power m of delta that c_i r^l carries)
+_SHIFTED = (np.arange(4)[None, :, None]
+            == np.arange(4)[:, None, None] + np.arange(4)[None, None, :]).astype(float)
 _LOWER = (np.arange(4)[:, None] >= np.arange(4)[None, :]).astype(float)  # j <= i
 
 
@@ -509,6 +512,17 @@ class SpanDamping:
         n = self.galerkin.size
         running = grid.cumulative @ integrand.reshape(len(s), -1)
         out["running"] = running.reshape((len(s),) + integrand.shape[1:3] + (n, n))
+        if pieces is not None:
+            # the cubic of Reynolds interval k, shifted by delta (:func:`_expanded`), has
+            # weights w_l = sum_m c_(l+m) C(l+m, l) delta^m: folded into the integrals,
+            # S_k[g, m] = sum_(q,l) c_q,(l+m) C(l+m, l) H[g, q, l], a piece costs the
+            # product with 4 columns per matrix entry instead of 4 per (q, l)
+            folded = _SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None] * \
+                pieces.coefficients[:, :, None, :, None]  # (q, k, l, i, m)
+            weights = np.einsum("qklim->kqlm", folded)  # sum over i = l + m only
+            out["folded"] = np.einsum("kqlm,gqlx->kgmx", weights,
+                                      out["running"].reshape(len(s), -1, 4, n * n)
+                                      ).reshape(weights.shape[0], len(s), -1)
         out["targets"] = np.array(sorted(set(targets)))
         return out
 
@@ -681,26 +695,40 @@ class SpanDamping:
             mine = np.flatnonzero(owner == index) if moments is not None else ()
             if not len(mine):
                 continue
-            running = moments["running"].reshape(len(grid.nodes), -1)
             rows = differences if len(mine) == len(owner) else differences[mine]
-            change = (rows @ running).reshape(
-                (len(mine),) + moments["running"].shape[1:3] + (n * n,))
             pieces = moments["pieces"]
             if pieces is None:
-                contribution = change[:, 0, 0]
+                contribution = rows @ moments["running"].reshape(len(grid.nodes), -1)
             else:
                 log_speed = log_speeds[row[mine]]
                 y = log_speed + rho[index][mine]
                 k = _clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
                           len(pieces.breaks) - 2)
                 delta = log_speed + moments["rho0"] - pieces.breaks[k]
-                weights = _expanded(pieces.coefficients[:, k, :], delta)  # (p, q, l)
-                contribution = np.einsum("pql,pqlx->px", weights, change)
+                contribution = _by_interval(rows, k, delta, moments["folded"], n * n)
             mine_rows = row[mine]
             starts = np.flatnonzero(np.concatenate(  # rows are sorted
                 ([True], mine_rows[1:] != mine_rows[:-1])))
             out[mine_rows[starts]] += np.add.reduceat(contribution, starts, axis=0)
         return self.galerkin.aero_scale * out.reshape(len(speeds), n, n)
+
+
+def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
+                 folded: np.ndarray, entries: int) -> np.ndarray:
+    """The damping of each piece (p, entries) from its interpolation-row difference
+    ``rows`` (p, g), its Reynolds interval and its shift delta: the pieces of one interval
+    take one product with the interval's folded integrals (k, g, 4 entries), then the
+    cubic in delta."""
+    out = np.empty((len(rows), entries))
+    order = np.argsort(interval, kind="stable")
+    ordered = interval[order]
+    starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
+    for a, b in zip(starts, np.append(starts[1:], len(order))):
+        take = order[a:b]
+        block = (rows[take] @ folded[ordered[a]]).reshape(b - a, 4, entries)
+        d = delta[take, None]
+        out[take] = ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
+    return out
 
 
 def _clip(values: np.ndarray, low, high) -> np.ndarray:
