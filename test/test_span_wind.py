@@ -439,17 +439,29 @@ def test_interpolation_rows_are_the_barycentric_formula(seed_modes):
     assert np.array_equal(grid.interpolation(targets), expected)
 
 
-def test_expanded_cubic_weights_reproduce_the_shifted_cubic():
-    """sum_l w_l r^l equals sum_i c_i (delta + r)^i (the shift of the cubic pieces)."""
-    from cable_gallop_ros.mechanics.span_wind import _expanded
+def test_folded_integrals_give_the_shifted_cubics_damping():
+    """A piece's damping from the folded integrals (one product per Reynolds interval,
+    then the cubic in delta) equals the cubic shifted by delta expanded in powers of r,
+    sum_l w_l (D H)[q, l] with w_l = sum_i c_i C(i, l) delta^(i - l), written out here."""
+    from cable_gallop_ros.mechanics.span_wind import _by_interval, _folded
 
     rng = np.random.default_rng(5)
-    coefficients = rng.normal(size=(3, 40, 4))  # (q, p, i)
-    delta, r = rng.uniform(-0.5, 0.5, 40), rng.uniform(-0.3, 0.3, 40)
-    weights = _expanded(coefficients, delta)  # (p, q, l)
-    shifted = sum(coefficients[:, :, i].T * (delta + r)[:, None] ** i for i in range(4))
-    powers = r[:, None, None] ** np.arange(4)
-    assert np.allclose((weights * powers).sum(axis=-1), shifted, rtol=0, atol=1e-13)
+    q, k, g, x, p = 2, 6, 17, 9, 40
+    coefficients = rng.normal(size=(q, k, 4))
+    running = rng.normal(size=(g, q, 4, x))
+    rows = rng.normal(size=(p, g))
+    interval = rng.integers(0, k, p)
+    delta = rng.uniform(-0.5, 0.5, p)
+    got = _by_interval(rows, interval, delta, _folded(coefficients, running), x)
+    change = np.einsum("pg,gqlx->pqlx", rows, running)
+    expected = np.zeros((p, x))
+    for piece in range(p):
+        c = coefficients[:, interval[piece]]  # (q, i)
+        for power in range(4):
+            w = sum(c[:, i] * math.comb(i, power) * delta[piece] ** (i - power)
+                    for i in range(power, 4))
+            expected[piece] += w @ change[piece, :, power]
+    assert np.allclose(got, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
 def test_a_set_valid_on_no_yaw_piece_changes_nothing(seed_config, galerkin, seed_span):

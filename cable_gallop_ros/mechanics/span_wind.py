@@ -58,11 +58,9 @@ _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings a
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
 _SINGLE_KEPT = 16  # single-speed results kept per direction
 _BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
-_SHIFT = np.maximum(np.arange(4)[:, None] - np.arange(4)[None, :], 0)  # i - j, or 0
 # (l, i, m): 1 where i = l + m (the power m of delta that c_i r^l carries)
 _SHIFTED = (np.arange(4)[None, :, None]
             == np.arange(4)[:, None, None] + np.arange(4)[None, None, :]).astype(float)
-_LOWER = (np.arange(4)[:, None] >= np.arange(4)[None, :]).astype(float)  # j <= i
 
 
 @dataclass(frozen=True)
@@ -286,10 +284,11 @@ class SpanDamping:
     reynolds_decomposition`) and rho(s) = log10(Re(s) / V). Expanding the cubic in powers
     of rho(s) - rho(1/2) leaves integrals of smooth functions of s alone, whose running
     integrals are built once per direction (spectral integration on a Chebyshev grid).
-    A speed then costs the cuts (where log10 V + rho(s) crosses a table break or a validity
-    edge, and the yaw edges), one cubic per piece and two evaluations of the running
-    integrals per piece: exact to rounding, continuous in V, and cheap enough for a
-    precompute.
+    Each table interval's cubics are folded into the running integrals once per direction
+    (:func:`_folded`). A speed then costs the cuts (where log10 V + rho(s) crosses a table
+    break or a validity edge, and the yaw edges), and per piece one product of an
+    interpolation-row difference with its interval's folded integrals and a cubic in the
+    shift: exact to rounding, continuous in V, and cheap enough for a precompute.
 
     Attributes:
         yaw_cuts: abscissas in (0, 1) where |beta(s)| reaches a yaw edge of some set.
@@ -513,16 +512,8 @@ class SpanDamping:
         running = grid.cumulative @ integrand.reshape(len(s), -1)
         out["running"] = running.reshape((len(s),) + integrand.shape[1:3] + (n, n))
         if pieces is not None:
-            # the cubic of Reynolds interval k, shifted by delta (:func:`_expanded`), has
-            # weights w_l = sum_m c_(l+m) C(l+m, l) delta^m: folded into the integrals,
-            # S_k[g, m] = sum_(q,l) c_q,(l+m) C(l+m, l) H[g, q, l], a piece costs the
-            # product with 4 columns per matrix entry instead of 4 per (q, l)
-            folded = _SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None] * \
-                pieces.coefficients[:, :, None, :, None]  # (q, k, l, i, m)
-            weights = np.einsum("qklim->kqlm", folded)  # sum over i = l + m only
-            out["folded"] = np.einsum("kqlm,gqlx->kgmx", weights,
-                                      out["running"].reshape(len(s), -1, 4, n * n)
-                                      ).reshape(weights.shape[0], len(s), -1)
+            out["folded"] = _folded(pieces.coefficients,
+                                    out["running"].reshape(len(s), -1, 4, n * n))
         out["targets"] = np.array(sorted(set(targets)))
         return out
 
@@ -713,11 +704,28 @@ class SpanDamping:
         return self.galerkin.aero_scale * out.reshape(len(speeds), n, n)
 
 
+def _folded(coefficients: np.ndarray, running: np.ndarray) -> np.ndarray:
+    """The running integrals H (g, q, l, x) of the powers (rho - rho(1/2))^l folded with
+    each Reynolds interval's cubics (coefficients (q, k, 4), ascending in y - break_k):
+    S_k[g, m, x] = sum_(q, l) c_q,k,(l+m) C(l+m, l) H[g, q, l, x], shape (k, g, 4 x).
+
+    Why: on interval k a piece's cubic in y = log10 V + rho is sum_i c_i (delta + r)^i,
+    r = rho - rho(1/2) and delta = log10 V + rho(1/2) - break_k; its weight of r^l is
+    sum_m c_(l+m) C(l+m, l) delta^m. So the piece's damping is sum_m delta^m times the
+    change of S_k over it: one product with 4 columns per matrix entry instead of one per
+    (q, l), and no weights per piece."""
+    terms = (_SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None]
+             * coefficients[:, :, None, :, None])  # (q, k, l, i, m): i = l + m only
+    weights = np.einsum("qklim->kqlm", terms)
+    return np.einsum("kqlm,gqlx->kgmx", weights, running).reshape(
+        weights.shape[0], running.shape[0], -1)
+
+
 def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
                  folded: np.ndarray, entries: int) -> np.ndarray:
     """The damping of each piece (p, entries) from its interpolation-row difference
     ``rows`` (p, g), its Reynolds interval and its shift delta: the pieces of one interval
-    take one product with the interval's folded integrals (k, g, 4 entries), then the
+    take one product with the interval's folded integrals (:func:`_folded`), then the
     cubic in delta."""
     out = np.empty((len(rows), entries))
     order = np.argsort(interval, kind="stable")
@@ -734,18 +742,6 @@ def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
 def _clip(values: np.ndarray, low, high) -> np.ndarray:
     """np.clip of values without NaN (the same result, without its per-call cost)."""
     return np.minimum(np.maximum(values, low), high)
-
-
-def _expanded(coefficients: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """The cubic sum_i c_i (delta + r)^i as sum_l w_l r^l: weights w (p, q, l) from
-    coefficients (q, p, 4) (ascending) and shifts delta (p,)."""
-    c = coefficients.transpose(1, 0, 2)  # (p, q, i)
-    powers = np.stack([delta ** k for k in range(4)], axis=-1)  # (p, k)
-    # (p, i, j): delta^(i - j) for j <= i, else 0 (the mask's exact 1 and 0)
-    shifts = powers[:, _SHIFT] * _LOWER
-    terms = c[:, :, :, None] * _BINOMIAL * shifts[:, None]  # c_i C(i, j) delta^(i-j)
-    # summed over i in increasing order from 0, as a running sum would
-    return ((0.0 + terms[:, :, 0]) + terms[:, :, 1]) + terms[:, :, 2] + terms[:, :, 3]
 
 
 def _root(function, low: np.ndarray, high: np.ndarray) -> np.ndarray:
