@@ -269,3 +269,42 @@ def test_the_anemometer_is_converted_with_its_directions_terrain():
         MonitorSettings.from_parameters(_values(speed_conversion="model"),
                                         {"east": _halves(0.0), "west": _halves(0.0)},
                                         bearings)
+
+
+def test_the_node_and_the_vector_replay_convert_alike(models, tmp_path):
+    """The veering storm's wind crosses the sector boundaries: the monitor (the node's
+    one-by-one path) and the vector engine give the same summary and rows, with the
+    anemometer converted by the sector of each mean direction."""
+    from cable_gallop_ros.margin import MarginEvaluator
+    from cable_gallop_ros.monitor import MonitorSettings, StaySpec, stay_bearings, stay_profiles
+    from cable_gallop_ros.replay.engines import replay_bag
+    from cable_gallop_ros.replay.setup import ReplayOptions, ReplaySetup
+
+    # the bag veers from 46 to 79 deg; chords at 110 deg put a boundary at 65 deg (the
+    # turned stay's theta is half a turn away: the quarters name the same terrains)
+    evaluator = MarginEvaluator(models["quarters"]).oriented(math.radians(110.0))
+    stays = [StaySpec("c11", evaluator), StaySpec("c12", evaluator.oriented(
+        math.radians(290.0)))]
+    settings = MonitorSettings.from_parameters(
+        _values(speed_conversion="model", anemometer_height=30.0), stay_profiles(stays),
+        stay_bearings(stays))
+    assert settings.speed_sectors is not None and len(settings.speed_sectors.starts) == 4
+    setup = ReplaySetup(stays, settings)
+    bag = __import__("pathlib").Path(__file__).resolve().parents[1] / "bags" / "veer.mcap"
+    results = {}
+    for engine in ("stream", "vector"):
+        results[engine] = replay_bag(bag, setup, ReplayOptions(
+            csv_path=str(tmp_path / f"{engine}.csv"), engine=engine))
+    assert results["stream"].to_json() == results["vector"].to_json()
+    import csv
+
+    rows = {engine: list(csv.DictReader((tmp_path / f"{engine}.csv").open()))
+            for engine in results}
+    assert len(rows["stream"]) == len(rows["vector"]) > 100
+    for a, b in zip(rows["stream"], rows["vector"]):
+        assert a["reference_speed"] == b["reference_speed"]  # V, bit for bit
+        assert a["level"] == b["level"] and a["stay"] == b["stay"]
+    # the wind came from both terrains' sectors
+    sea = [((float(r["theta_deg"]) + 45.0) % 180.0) < 90.0 for r in rows["stream"]
+           if r["stay"] == "c11"]
+    assert any(sea) and not all(sea)
