@@ -20,9 +20,9 @@ matrix A(s) of :func:`aero.damping_matrix_from_values` (Reynolds term included):
 Coefficient sets along the span. Each point takes the set the package's priority rule
 gives it (:class:`.directions.DirectionProblem`): the first whose box holds the point's own
 |beta(s)| and Re(s). The span is cut where the deciding set changes (a yaw edge: fixed for a
-direction; a Reynolds-number edge: it moves with V), and each piece is integrated by
-Gauss-Legendre on the interpolated mode shapes, so the damping and V_cr move continuously
-with the direction and the speed as the pieces do. A speed is assessed only where every
+direction; a Reynolds-number edge: it moves with V), and each piece is integrated exactly
+through running integrals (:class:`SpanDamping`), so the damping and V_cr move
+continuously with the direction and the speed as the pieces do. A speed is assessed only where every
 point has a set (checked at the collocation nodes, the midpoints of the yaw pieces and
 mid-span); no set is ever read outside its box. Why this is the conservative reading is in
 the derivation page.
@@ -124,7 +124,6 @@ class SpanWind:
         self.wind = wind
         self.grid = grid
         self._shapes = {k: np.asarray(v, dtype=float) for k, v in shapes.items()}
-        self._gauss: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._moment_grids: dict[int, _MomentGrid] = {}
         self._moment_psi: dict[tuple, np.ndarray] = {}
         # k_v(s) and phi(s) do not depend on the wind direction: kept per grid of s (the
@@ -213,24 +212,6 @@ class SpanWind:
             self._moment_psi[key] = self.shape_values(
                 labels, self.moment_grid(labels).nodes).T
         return self._moment_psi[key]
-
-    def gauss_order(self, labels: Sequence[str]) -> int:
-        """Gauss-Legendre points per piece for modes ``labels``: 8 plus 4 per half-wave of
-        the highest mode (a product of two shapes has twice its half-waves), at least 16,
-        at most half the collocation order plus one."""
-        highest = max(int(label[1:]) for label in labels)
-        return int(min(max(16, 8 + 4 * highest), (len(self.grid.nodes) - 1) // 2 + 1))
-
-    def gauss_points(self, low: np.ndarray, high: np.ndarray, order: int
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Legendre points and weights of ``order`` on each piece [low, high]
-        (arrays of pieces), shape (pieces, order)."""
-        if order not in self._gauss:
-            self._gauss[order] = np.polynomial.legendre.leggauss(order)
-        x, w = self._gauss[order]
-        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        half = 0.5 * (high - low)
-        return (low + half)[:, None] + half[:, None] * x, half[:, None] * w
 
     def damping(self, galerkin: GalerkinModel, coefficient_sets: Sequence[AeroCoefficients],
                 theta: float, *, diameter: float, kinematic_viscosity: float | None = None,
@@ -326,9 +307,22 @@ class SpanDamping:
 
     # -- which set holds where --------------------------------------------------------
 
+    def _angles(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(alpha(s), beta(s)) at this direction, kept for the grids of 16 points or more
+        (the yaw samples and the fine table are one grid; the moment grid recurs)."""
+        if s.size < 16:
+            return self.span.wind_angles_at(self.theta, s)
+        key = ("angles", s.tobytes())
+        if key not in self._shared:
+            angles = self.span.wind_angles_at(self.theta, s)
+            for values in angles:
+                values.setflags(write=False)  # shared: read only
+            self._shared[key] = angles
+        return self._shared[key]
+
     def _yaw_cuts(self) -> np.ndarray:
         s = np.linspace(0.0, 1.0, _YAW_SAMPLES)
-        _, beta = self.span.wind_angles_at(self.theta, s)
+        _, beta = self._angles(s)
         cuts = []
         for coefficients in self.sets:
             for edge in coefficients.valid_beta:
@@ -351,7 +345,7 @@ class SpanDamping:
 
     def _log_reynolds_per_unit(self, index: int, s: np.ndarray) -> np.ndarray:
         """rho(s) = log10 of set ``index``'s Re per unit reference speed at points s."""
-        beta = self.span.wind_angles_at(self.theta, s)[1]
+        beta = self._angles(s)[1]
         with np.errstate(divide="ignore"):
             return np.log10(self._reynolds_per_unit(index, s, beta))
 
@@ -437,7 +431,7 @@ class SpanDamping:
         basis_m[f_i, f_j] psi_i psi_j, shape (g, m, n, n)."""
         if "density" not in self._shared:
             s = self.span.moment_grid(self.galerkin.labels).nodes
-            alpha, beta = self.span.wind_angles_at(self.theta, s)
+            alpha, beta = self._angles(s)
             basis = damping_matrix_from_values(alpha[:, None], beta[:, None], *np.eye(6))
             f = self.galerkin.families
             modal = basis[:, :self._values][:, :, f[:, None], f[None, :]]  # (g, m, n, n)
@@ -460,7 +454,7 @@ class SpanDamping:
             fine = np.linspace(0.0, 1.0, _FINE_POINTS)
             value = self.span.speed_factors(fine)
             if basis == "normal":
-                value = value * np.cos(self.span.wind_angles_at(self.theta, fine)[1])
+                value = value * np.cos(self._angles(fine)[1])
             with np.errstate(divide="ignore"):
                 table = np.log10(value)
             steps = np.diff(table)
@@ -716,9 +710,11 @@ def _folded(coefficients: np.ndarray, running: np.ndarray) -> np.ndarray:
     (q, l), and no weights per piece."""
     terms = (_SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None]
              * coefficients[:, :, None, :, None])  # (q, k, l, i, m): i = l + m only
-    weights = np.einsum("qklim->kqlm", terms)
-    return np.einsum("kqlm,gqlx->kgmx", weights, running).reshape(
-        weights.shape[0], running.shape[0], -1)
+    weights = terms.sum(axis=3).transpose(1, 3, 0, 2)  # (k, m, q, l)
+    k, g = weights.shape[0], running.shape[0]
+    folded = weights.reshape(4 * k, -1) @ running.transpose(1, 2, 0, 3).reshape(
+        weights.shape[2] * 4, -1)  # (k m, g x)
+    return folded.reshape(k, 4, g, -1).transpose(0, 2, 1, 3).reshape(k, g, -1)
 
 
 def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
@@ -727,16 +723,15 @@ def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
     ``rows`` (p, g), its Reynolds interval and its shift delta: the pieces of one interval
     take one product with the interval's folded integrals (:func:`_folded`), then the
     cubic in delta."""
-    out = np.empty((len(rows), entries))
+    block = np.empty((len(rows), 4, entries))
     order = np.argsort(interval, kind="stable")
     ordered = interval[order]
     starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
     for a, b in zip(starts, np.append(starts[1:], len(order))):
         take = order[a:b]
-        block = (rows[take] @ folded[ordered[a]]).reshape(b - a, 4, entries)
-        d = delta[take, None]
-        out[take] = ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
-    return out
+        block[take] = (rows[take] @ folded[ordered[a]]).reshape(b - a, 4, entries)
+    d = delta[:, None]
+    return ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
 
 
 def _clip(values: np.ndarray, low, high) -> np.ndarray:
