@@ -540,8 +540,9 @@ class SpanDamping:
         edges[:, 0] = 0.0
         edges[:, 1:1 + len(self.yaw_cuts)] = self.yaw_cuts
         if len(row):
-            order = np.lexsort((cut, row))
-            row, cut = row[order], cut[order]
+            if len(rows) > 1:  # one set's cuts come row by row already; the row is sorted
+                order = np.argsort(row, kind="stable")  # below, so only rows need order
+                row, cut = row[order], cut[order]
             rank = np.arange(len(row)) - np.searchsorted(row, row)
             edges[row, 1 + len(self.yaw_cuts) + rank] = cut
         return np.sort(edges, axis=1)
