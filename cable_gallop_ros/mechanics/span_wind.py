@@ -328,8 +328,9 @@ class SpanDamping:
             for edge in coefficients.valid_beta:
                 gap = np.abs(beta) - edge
                 k = np.flatnonzero((gap[:-1] < 0.0) != (gap[1:] < 0.0))
-                cuts.append(_root(lambda x, e=edge: np.abs(
-                    self.span.wind_angles_at(self.theta, x)[1]) - e, s[k], s[k + 1]))
+                if len(k):  # the edge is crossed somewhere on the span
+                    cuts.append(_root(lambda x, e=edge: np.abs(
+                        self.span.wind_angles_at(self.theta, x)[1]) - e, s[k], s[k + 1]))
         return np.unique(np.concatenate([np.zeros(0), *cuts]))
 
     def _reynolds_per_unit(self, index: int, s: np.ndarray, beta: np.ndarray,
