@@ -54,7 +54,7 @@ def along_span_ranges(model: PrecomputedModel, theta: float, speed: float,
     """At reference speed V [m/s] and paper angle ``theta`` [rad]: the least and largest
     wind speed at the cable U(s) [m/s] and Reynolds number of ``coefficients`` (in its own
     basis, at the local yaw) along the span, as [low, high] (equal ends for the uniform
-    wind at the chord); Reynolds None without a set."""
+    wind at the chord); Reynolds None without a set; and k_v at mid-span there."""
     span = span_at(span_of_model(model), theta)
     if span is None:
         k_v = np.array([model.speed_factor])
@@ -65,7 +65,10 @@ def along_span_ranges(model: PrecomputedModel, theta: float, speed: float,
         k_v = span.speed_factors(s)
         beta = span.wind_angles_at(theta, s)[1]
     out = {"wind_speed_at_cable": [float(speed * k_v.min()), float(speed * k_v.max())],
-           "reynolds": None}
+           "reynolds": None,
+           # k_v(1/2): the model's, or with terrain sectors that of the direction's sector
+           "speed_factor": (span.reference_speed_factor if model.wind_model.profile is not None
+                            and model.wind_model.profile.sectors else model.speed_factor)}
     if coefficients is not None:
         values = [coefficients.reynolds_number(speed, float(b), float(k), model.diameter,
                                                model.kinematic_viscosity)

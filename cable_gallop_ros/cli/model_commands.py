@@ -167,9 +167,9 @@ def cmd_margin(args: argparse.Namespace) -> int:
     out = {
         "model_id": model.model_id,
         "speed": speed,
-        "wind_speed_at_cable": speed * model.speed_factor,
+        "wind_speed_at_cable": speed * along["speed_factor"],
         "reynolds": None if deciding is None else deciding.reynolds_number(
-            speed, here.beta, model.speed_factor, model.diameter, model.kinematic_viscosity),
+            speed, here.beta, along["speed_factor"], model.diameter, model.kinematic_viscosity),
         "reynolds_basis": None if deciding is None else deciding.basis,
         "reynolds_range": None if deciding is None or not deciding.has_reynolds_box else list(
             deciding.valid_reynolds),
