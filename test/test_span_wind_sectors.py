@@ -164,6 +164,10 @@ def test_the_model_file_and_the_summary_record_the_sectors(models, tmp_path):
     assert sea > city > 1.0  # rougher terrain, slower wind at the stay
     # k_v at the design direction (45 deg) is the sector's holding it, [45, 135): the city
     assert summary["k_v_mid"] == pytest.approx(city, rel=1e-15)
+    # margin's U = k_v V takes the direction's sector
+    for degrees, terrain in ((20.0, sea), (60.0, city), (170.0, sea)):
+        along = model_summary.along_span_ranges(loaded, math.radians(degrees), 20.0, None)
+        assert along["speed_factor"] == pytest.approx(terrain, rel=1e-15)
     # a damaged sector list is refused, naming the field
     envelope = json.loads(path.read_text())
     envelope["payload"]["wind_model"]["profile"]["sectors"][1]["from_deg"] = 50.0
