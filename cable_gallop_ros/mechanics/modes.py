@@ -80,10 +80,10 @@ class ChebyshevGrid:
         formula with the Chebyshev-Lobatto weights (stable at any order); a target on a
         node gives that node's value exactly."""
         targets = np.asarray(targets, dtype=float)
-        difference = targets[:, None] - self.nodes[None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rows = self._barycentric_weights / difference
-            rows = rows / rows.sum(axis=1, keepdims=True)
+        rows = targets[:, None] - self.nodes[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):  # in place: no temporaries
+            np.divide(self._barycentric_weights, rows, out=rows)
+            rows /= rows.sum(axis=1, keepdims=True)
         # targets on a node (the nodes increase: found by bisection, not by a full pass)
         at = np.minimum(np.searchsorted(self.nodes, targets), len(self.nodes) - 1)
         hit = np.flatnonzero(self.nodes[at] == targets)
