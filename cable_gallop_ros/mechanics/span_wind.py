@@ -57,6 +57,7 @@ _ROOT_TOLERANCE = 4e-16  # relative step on the abscissa of an edge: converged
 _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings are found
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
 _SINGLE_KEPT = 16  # single-speed results kept per direction
+_KEPT_GRIDS = 64  # arrays of k_v(s), phi(s) kept per stay (the check points vary a little)
 _BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
 # (l, i, m): 1 where i = l + m (the power m of delta that c_i r^l carries)
 _SHIFTED = (np.arange(4)[None, :, None]
@@ -159,10 +160,10 @@ class SpanWind:
 
     def _kept(self, name: str, s: np.ndarray, compute) -> np.ndarray:
         """``compute(s)``, kept for arrays of s of 16 points or more (the grids; the
-        root finders' few points vary from call to call)."""
-        if s.size < 16:
-            return compute(s)
+        root finders' few points vary from call to call), at most _KEPT_GRIDS of them."""
         key = (name, s.tobytes())
+        if s.size < 16 or (key not in self._along and len(self._along) >= _KEPT_GRIDS):
+            return compute(s)
         if key not in self._along:
             kept = np.asarray(compute(s))
             kept.setflags(write=False)
