@@ -28,7 +28,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     ("numerics", [
         "mechanics", "mechanics.angles", "mechanics.wind_profile", "mechanics.catenary",
         "mechanics.modes", "mechanics.galerkin", "mechanics.damper", "mechanics.coefficients",
-        "mechanics.aero", "mechanics.stability", "mechanics.span_wind", "mechanics.directions",
+        "mechanics.aero", "mechanics.stability", "mechanics.span_wind", "mechanics.sector_wind",
+        "mechanics.directions",
         "mechanics.direction_table", "mechanics.calibration",
         # after the onset: the nonlinear reduced model (eq. 10) and its limit-cycle branches
         "mechanics.nonlinear", "mechanics.harmonic_balance", "mechanics.hopf",
@@ -43,7 +44,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # schema, the one pairing rule, the monitor, the output vocabulary
     ("monitor", ["parameter_schema", "sensors", "sensors.accelerometer", "sensors.load_cell",
                  "sensors.kinds",
-                 "parameters", "pairing", "monitor", "outputs"]),
+                 "parameters", "speed_conversion", "pairing", "monitor", "outputs"]),
     # the monitor over arrays (the vector engine's core)
     ("vector", ["vector", "vector.pairing", "vector.windows", "vector.arcs",
                 "vector.monitor"]),

@@ -20,9 +20,9 @@ matrix A(s) of :func:`aero.damping_matrix_from_values` (Reynolds term included):
 Coefficient sets along the span. Each point takes the set the package's priority rule
 gives it (:class:`.directions.DirectionProblem`): the first whose box holds the point's own
 |beta(s)| and Re(s). The span is cut where the deciding set changes (a yaw edge: fixed for a
-direction; a Reynolds-number edge: it moves with V), and each piece is integrated by
-Gauss-Legendre on the interpolated mode shapes, so the damping and V_cr move continuously
-with the direction and the speed as the pieces do. A speed is assessed only where every
+direction; a Reynolds-number edge: it moves with V), and each piece is integrated exactly
+through running integrals (:class:`SpanDamping`), so the damping and V_cr move
+continuously with the direction and the speed as the pieces do. A speed is assessed only where every
 point has a set (checked at the collocation nodes, the midpoints of the yaw pieces and
 mid-span); no set is ever read outside its box. Why this is the conservative reading is in
 the derivation page.
@@ -35,6 +35,7 @@ bit).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -55,6 +56,12 @@ _ROOT_STEPS = 60  # at most, locating an edge along the span (8 to 12 suffice)
 _ROOT_TOLERANCE = 4e-16  # relative step on the abscissa of an edge: converged
 _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings are found
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
+_SINGLE_KEPT = 16  # single-speed results kept per direction
+_KEPT_GRIDS = 64  # arrays of k_v(s), phi(s) kept per stay (the check points vary a little)
+_BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
+# (l, i, m): 1 where i = l + m (the power m of delta that c_i r^l carries)
+_SHIFTED = (np.arange(4)[None, :, None]
+            == np.arange(4)[:, None, None] + np.arange(4)[None, None, :]).astype(float)
 
 
 @dataclass(frozen=True)
@@ -118,9 +125,11 @@ class SpanWind:
         self.wind = wind
         self.grid = grid
         self._shapes = {k: np.asarray(v, dtype=float) for k, v in shapes.items()}
-        self._gauss: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._moment_grids: dict[int, _MomentGrid] = {}
         self._moment_psi: dict[tuple, np.ndarray] = {}
+        # k_v(s) and phi(s) do not depend on the wind direction: kept per grid of s (the
+        # fine, yaw and moment grids recur at every direction of a table)
+        self._along: dict[tuple, object] = {}
         self.speed_factors(np.linspace(0.0, 1.0, 257))  # refuses a stay below the ground
 
     # -- the wind along the span ---------------------------------------------------
@@ -133,19 +142,33 @@ class SpanWind:
         return self.wind.profile.lower_anchorage_height + rise
 
     def speed_factors(self, s: np.ndarray) -> np.ndarray:
-        """k_v(s) = U(s) / V [-] at nondimensional arc lengths s."""
+        """k_v(s) = U(s) / V [-] at nondimensional arc lengths s (do not modify the
+        result: grids that recur are computed once)."""
         s = np.asarray(s, dtype=float)
         if self.wind.profile is None:
             return np.full(s.shape, float(self.wind.speed_factor))
-        return self.wind.profile.factor(self.heights(s))
+        return self._kept("k_v", s, lambda x: self.wind.profile.factor(self.heights(x)))
 
     def inclinations(self, s: np.ndarray) -> np.ndarray:
         """Inclination [rad] of the cable axis at s: the tangent's with
-        ``local_inclination``, else the chord's."""
+        ``local_inclination``, else the chord's (do not modify the result)."""
         s = np.asarray(s, dtype=float)
         if not self.wind.local_inclination:
             return np.full(s.shape, self.static.cable.chord_inclination)
-        return self.static.tangent_angle(s * self.static.cable.cable_length)
+        return self._kept("phi", s, lambda x: self.static.tangent_angle(
+            x * self.static.cable.cable_length))
+
+    def _kept(self, name: str, s: np.ndarray, compute) -> np.ndarray:
+        """``compute(s)``, kept for arrays of s of 16 points or more (the grids; the
+        root finders' few points vary from call to call), at most _KEPT_GRIDS of them."""
+        key = (name, s.tobytes())
+        if s.size < 16 or (key not in self._along and len(self._along) >= _KEPT_GRIDS):
+            return compute(s)
+        if key not in self._along:
+            kept = np.asarray(compute(s))
+            kept.setflags(write=False)
+            self._along[key] = kept
+        return self._along[key]
 
     @property
     def reference_speed_factor(self) -> float:
@@ -190,24 +213,6 @@ class SpanWind:
             self._moment_psi[key] = self.shape_values(
                 labels, self.moment_grid(labels).nodes).T
         return self._moment_psi[key]
-
-    def gauss_order(self, labels: Sequence[str]) -> int:
-        """Gauss-Legendre points per piece for modes ``labels``: 8 plus 4 per half-wave of
-        the highest mode (a product of two shapes has twice its half-waves), at least 16,
-        at most half the collocation order plus one."""
-        highest = max(int(label[1:]) for label in labels)
-        return int(min(max(16, 8 + 4 * highest), (len(self.grid.nodes) - 1) // 2 + 1))
-
-    def gauss_points(self, low: np.ndarray, high: np.ndarray, order: int
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Legendre points and weights of ``order`` on each piece [low, high]
-        (arrays of pieces), shape (pieces, order)."""
-        if order not in self._gauss:
-            self._gauss[order] = np.polynomial.legendre.leggauss(order)
-        x, w = self._gauss[order]
-        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        half = 0.5 * (high - low)
-        return (low + half)[:, None] + half[:, None] * x, half[:, None] * w
 
     def damping(self, galerkin: GalerkinModel, coefficient_sets: Sequence[AeroCoefficients],
                 theta: float, *, diameter: float, kinematic_viscosity: float | None = None,
@@ -261,10 +266,11 @@ class SpanDamping:
     reynolds_decomposition`) and rho(s) = log10(Re(s) / V). Expanding the cubic in powers
     of rho(s) - rho(1/2) leaves integrals of smooth functions of s alone, whose running
     integrals are built once per direction (spectral integration on a Chebyshev grid).
-    A speed then costs the cuts (where log10 V + rho(s) crosses a table break or a validity
-    edge, and the yaw edges), one cubic per piece and two evaluations of the running
-    integrals per piece: exact to rounding, continuous in V, and cheap enough for a
-    precompute.
+    Each table interval's cubics are folded into the running integrals once per direction
+    (:func:`_folded`). A speed then costs the cuts (where log10 V + rho(s) crosses a table
+    break or a validity edge, and the yaw edges), and per piece one product of an
+    interpolation-row difference with its interval's folded integrals and a cubic in the
+    shift: exact to rounding, continuous in V, and cheap enough for a precompute.
 
     Attributes:
         yaw_cuts: abscissas in (0, 1) where |beta(s)| reaches a yaw edge of some set.
@@ -285,28 +291,47 @@ class SpanDamping:
         self._reynolds_per_speed = [diameter / c.viscosity(kinematic_viscosity)
                                     for c in self.sets]
         self._shared: dict = {}
+        self._single: dict[float, np.ndarray] = {}  # results at one speed, by V
+        self._grid = span.moment_grid(galerkin.labels)
         self.yaw_cuts = self._yaw_cuts()
         # which sets are valid by yaw on each piece between yaw cuts (constant there)
         edges = np.concatenate([[0.0], self.yaw_cuts, [1.0]])
         _, beta = span.wind_angles_at(self.theta, 0.5 * (edges[:-1] + edges[1:]))
         self._yaw_valid = [np.asarray(c.is_valid(beta), dtype=bool) for c in self.sets]
-        self._moments = [self._running_integrals(k) for k in range(len(self.sets))]
+        # a set that no yaw piece admits decides nowhere on the span at any speed: it
+        # needs no running integrals, and its Reynolds edges cut nothing
+        self._moments = [self._running_integrals(k) if self._yaw_valid[k].any() else None
+                         for k in range(len(self.sets))]
         self.constant = None
         if not any(c.has_reynolds or c.has_reynolds_box for c in self.sets):
             self.constant = self(np.array([1.0]))[0]
 
     # -- which set holds where --------------------------------------------------------
 
+    def _angles(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(alpha(s), beta(s)) at this direction, kept for the grids of 16 points or more
+        (the yaw samples and the fine table are one grid; the moment grid recurs)."""
+        if s.size < 16:
+            return self.span.wind_angles_at(self.theta, s)
+        key = ("angles", s.tobytes())
+        if key not in self._shared:
+            angles = self.span.wind_angles_at(self.theta, s)
+            for values in angles:
+                values.setflags(write=False)  # shared: read only
+            self._shared[key] = angles
+        return self._shared[key]
+
     def _yaw_cuts(self) -> np.ndarray:
         s = np.linspace(0.0, 1.0, _YAW_SAMPLES)
-        _, beta = self.span.wind_angles_at(self.theta, s)
+        _, beta = self._angles(s)
         cuts = []
         for coefficients in self.sets:
             for edge in coefficients.valid_beta:
                 gap = np.abs(beta) - edge
                 k = np.flatnonzero((gap[:-1] < 0.0) != (gap[1:] < 0.0))
-                cuts.append(_root(lambda x, e=edge: np.abs(
-                    self.span.wind_angles_at(self.theta, x)[1]) - e, s[k], s[k + 1]))
+                if len(k):  # the edge is crossed somewhere on the span
+                    cuts.append(_root(lambda x, e=edge: np.abs(
+                        self.span.wind_angles_at(self.theta, x)[1]) - e, s[k], s[k + 1]))
         return np.unique(np.concatenate([np.zeros(0), *cuts]))
 
     def _reynolds_per_unit(self, index: int, s: np.ndarray, beta: np.ndarray,
@@ -322,7 +347,7 @@ class SpanDamping:
 
     def _log_reynolds_per_unit(self, index: int, s: np.ndarray) -> np.ndarray:
         """rho(s) = log10 of set ``index``'s Re per unit reference speed at points s."""
-        beta = self.span.wind_angles_at(self.theta, s)[1]
+        beta = self._angles(s)[1]
         with np.errstate(divide="ignore"):
             return np.log10(self._reynolds_per_unit(index, s, beta))
 
@@ -408,7 +433,7 @@ class SpanDamping:
         basis_m[f_i, f_j] psi_i psi_j, shape (g, m, n, n)."""
         if "density" not in self._shared:
             s = self.span.moment_grid(self.galerkin.labels).nodes
-            alpha, beta = self.span.wind_angles_at(self.theta, s)
+            alpha, beta = self._angles(s)
             basis = damping_matrix_from_values(alpha[:, None], beta[:, None], *np.eye(6))
             f = self.galerkin.families
             modal = basis[:, :self._values][:, :, f[:, None], f[None, :]]  # (g, m, n, n)
@@ -423,25 +448,26 @@ class SpanDamping:
         monotony (+1, -1, 0) and a cubic spline of it (None if not finite): rho(s) of a
         set in that basis less its constant log10(b / nu)."""
         key = ("shape", basis)
-        if key not in self._shared:
+        # in the total basis rho(s) is log10 k_v(s), the same at every direction
+        store = self.span._along if basis != "normal" else self._shared
+        if key not in store:
             from scipy.interpolate import CubicSpline  # on use: loading a model needs none
 
             fine = np.linspace(0.0, 1.0, _FINE_POINTS)
-            _, beta = self.span.wind_angles_at(self.theta, fine)
             value = self.span.speed_factors(fine)
             if basis == "normal":
-                value = value * np.cos(beta)
+                value = value * np.cos(self._angles(fine)[1])
             with np.errstate(divide="ignore"):
                 table = np.log10(value)
             steps = np.diff(table)
             finite = bool(np.all(np.isfinite(table)))
             # rho(s) is smooth (k_v, cos beta of a catenary): a cubic spline on the fine
             # table is exact to ~1e-15 and far cheaper than the wind angles
-            self._shared[key] = {
+            store[key] = {
                 "fine": table,
                 "monotone": 1 if np.all(steps > 0.0) else -1 if np.all(steps < 0.0) else 0,
                 "spline": CubicSpline(fine, table) if finite else None}
-        return self._shared[key]
+        return store[key]
 
     def _running_integrals(self, index: int) -> dict:
         """Set ``index``'s running integrals H[q, l](s) = int_0^s sum_m T_m a_mq
@@ -466,7 +492,9 @@ class SpanDamping:
             shape = self._log_shape(c.basis)  # rho differs between sets by a constant
             offset = math.log10(self._reynolds_per_speed[index])
             out["fine_rho"] = shape["fine"] + offset
+            out["fine_low"], out["fine_high"] = out["fine_rho"].min(), out["fine_rho"].max()
             out["monotone"] = shape["monotone"]
+            out["offset"] = offset
             out["rho_spline"] = (None if shape["spline"] is None else
                                  lambda x, spline=shape["spline"]: spline(x) + offset)
         mixed = np.einsum("gmq,gmij->gqij", a, density)
@@ -479,6 +507,9 @@ class SpanDamping:
         n = self.galerkin.size
         running = grid.cumulative @ integrand.reshape(len(s), -1)
         out["running"] = running.reshape((len(s),) + integrand.shape[1:3] + (n, n))
+        if pieces is not None:
+            out["folded"] = _folded(pieces.coefficients,
+                                    out["running"].reshape(len(s), -1, 4, n * n))
         out["targets"] = np.array(sorted(set(targets)))
         return out
 
@@ -493,12 +524,11 @@ class SpanDamping:
         log_speed = np.log10(np.maximum(speeds, _LEAST_SPEED))
         rows, cuts = [], []
         for index, moments in enumerate(self._moments):
-            if not len(moments["targets"]):
+            if moments is None or not len(moments["targets"]):
                 continue
-            fine = moments["fine_rho"]
             row, target = np.nonzero(
-                (log_speed[:, None] + fine.min() <= moments["targets"][None, :])
-                & (moments["targets"][None, :] <= log_speed[:, None] + fine.max()))
+                (log_speed[:, None] + moments["fine_low"] <= moments["targets"][None, :])
+                & (moments["targets"][None, :] <= log_speed[:, None] + moments["fine_high"]))
             if len(row):
                 wanted = moments["targets"][target] - log_speed[row]  # rho at the cut
                 found, cut = self._crossings(index, moments, wanted)
@@ -512,8 +542,9 @@ class SpanDamping:
         edges[:, 0] = 0.0
         edges[:, 1:1 + len(self.yaw_cuts)] = self.yaw_cuts
         if len(row):
-            order = np.lexsort((cut, row))
-            row, cut = row[order], cut[order]
+            if len(rows) > 1:  # one set's cuts come row by row already; the row is sorted
+                order = np.argsort(row, kind="stable")  # below, so only rows need order
+                row, cut = row[order], cut[order]
             rank = np.arange(len(row)) - np.searchsorted(row, row)
             edges[row, 1 + len(self.yaw_cuts) + rank] = cut
         return np.sort(edges, axis=1)
@@ -529,13 +560,13 @@ class SpanDamping:
         h = 1.0 / (len(fine) - 1)
         if moments["monotone"]:
             ascending = fine if moments["monotone"] > 0 else fine[::-1]
-            cell = np.clip(np.searchsorted(ascending, wanted) - 1, 0, len(fine) - 2)
+            cell = _clip(np.searchsorted(ascending, wanted) - 1, 0, len(fine) - 2)
             if moments["monotone"] < 0:
                 cell = len(fine) - 2 - cell
             slope = (fine[cell + 1] - fine[cell]) / h
-            s = np.clip(cell * h + (wanted - fine[cell]) / slope, cell * h, (cell + 1) * h)
+            s = _clip(cell * h + (wanted - fine[cell]) / slope, cell * h, (cell + 1) * h)
             s = s - (self._rho(index, moments, s) - wanted) / slope
-            return np.arange(len(wanted)), np.clip(s, 0.0, 1.0)
+            return np.arange(len(wanted)), _clip(s, 0.0, 1.0)
         gap = fine[None, :] - wanted[:, None]
         which, cell = np.nonzero((gap[:, :-1] < 0.0) != (gap[:, 1:] < 0.0))
         if not len(which):
@@ -559,9 +590,20 @@ class SpanDamping:
         yaw_piece = np.searchsorted(self.yaw_cuts, middle)
         owner = np.full(middle.shape, NO_SET, dtype=np.int64)
         rho = []
+        shapes: dict[str, np.ndarray] = {}  # sets of one basis share the spline
         for index, c in enumerate(self.sets):
             moments = self._moments[index]
-            rho.append(self._rho(index, moments, middle) if "rho0" in moments else None)
+            if moments is None:  # valid on no yaw piece
+                rho.append(None)
+                continue
+            if "rho0" not in moments:
+                rho.append(None)
+            elif moments["rho_spline"] is None:
+                rho.append(self._rho(index, moments, middle))
+            else:
+                if c.basis not in shapes:
+                    shapes[c.basis] = self._log_shape(c.basis)["spline"](middle)
+                rho.append(shapes[c.basis] + moments["offset"])
             holds = self._yaw_valid[index][yaw_piece]
             if c.has_reynolds_box:
                 y = log_speed + rho[index]
@@ -587,12 +629,39 @@ class SpanDamping:
 
     def __call__(self, speeds: np.ndarray) -> np.ndarray:
         speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+        if len(speeds) == 1:  # an onset is described at the same speed several times
+            key = float(speeds[0])
+            if key not in self._single:
+                if len(self._single) >= _SINGLE_KEPT:
+                    self._single.pop(next(iter(self._single)))
+                self._single[key] = self._damping(speeds)
+            return self._single[key].copy()
+        return self._damping(speeds)
+
+    def _edge_rows(self, points: np.ndarray) -> np.ndarray:
+        """Interpolation rows of the moment grid at piece edges ``points``: the rows of
+        the edges every speed shares (0, 1 and the yaw cuts) are kept, not recomputed."""
+        fixed, rows = self._fixed_rows
+        at = np.minimum(np.searchsorted(fixed, points), len(fixed) - 1)
+        shared = fixed[at] == points
+        if not shared.any():
+            return self._grid.interpolation(points)
+        out = np.empty((len(points), rows.shape[1]))
+        out[shared] = rows[at[shared]]
+        out[~shared] = self._grid.interpolation(points[~shared])
+        return out
+
+    @functools.cached_property
+    def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        fixed = np.unique(np.concatenate([[0.0, 1.0], self.yaw_cuts]))
+        return fixed, self._grid.interpolation(fixed)
+
+    def _damping(self, speeds: np.ndarray) -> np.ndarray:
         n = self.galerkin.size
         edges = self.piece_edges(speeds)
-        low, high = edges[:, :-1].ravel(), edges[:, 1:].ravel()
-        row = np.repeat(np.arange(len(speeds)), edges.shape[1] - 1)
-        keep = high > low
-        low, high, row = low[keep], high[keep], row[keep]
+        wide = edges[:, 1:] > edges[:, :-1]  # the pieces (padding has no width)
+        low, high = edges[:, :-1][wide], edges[:, 1:][wide]
+        row = np.nonzero(wide)[0]
         middle = 0.5 * (low + high)
         log_speeds = np.log10(np.maximum(speeds, _LEAST_SPEED))
         owner, rho = self._piece_owners(log_speeds[row], middle)
@@ -600,43 +669,77 @@ class SpanDamping:
             bad = speeds[row[np.flatnonzero(owner == NO_SET)[0]]]
             raise InputError(f"no coefficient set holds part of the span at V = {bad:g} m/s "
                              "(outside the assessed speeds)")
-        grid = self.span.moment_grid(self.galerkin.labels)
+        grid = self._grid
+        # H(high) - H(low) as one product: the difference of the interpolation rows
+        # (65 columns) is far cheaper than that of the integrals (hundreds). A row's
+        # pieces are consecutive, so each distinct edge is interpolated once.
+        points = np.concatenate([np.ones((len(speeds), 1), dtype=bool), wide], axis=1)
+        at_edges = self._edge_rows(edges[points])
+        follows = np.concatenate([np.zeros((len(speeds), 1), dtype=bool), wide],
+                                 axis=1)[points][1:]  # the edge ends a piece of its row
+        differences = (at_edges[1:] - at_edges[:-1])[follows]
         out = np.zeros((len(speeds), n * n))
         for index, moments in enumerate(self._moments):
-            mine = np.flatnonzero(owner == index)
+            mine = np.flatnonzero(owner == index) if moments is not None else ()
             if not len(mine):
                 continue
-            running = moments["running"].reshape(len(grid.nodes), -1)
-            # H(high) - H(low) as one product: the difference of the interpolation rows
-            # (65 columns) is far cheaper than that of the integrals (hundreds)
-            rows = grid.interpolation(high[mine]) - grid.interpolation(low[mine])
-            change = (rows @ running).reshape(
-                (len(mine),) + moments["running"].shape[1:3] + (n * n,))
+            rows = differences if len(mine) == len(owner) else differences[mine]
             pieces = moments["pieces"]
             if pieces is None:
-                contribution = change[:, 0, 0]
+                contribution = rows @ moments["running"].reshape(len(grid.nodes), -1)
             else:
                 log_speed = log_speeds[row[mine]]
                 y = log_speed + rho[index][mine]
-                k = np.clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
-                            len(pieces.breaks) - 2)
+                k = _clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
+                          len(pieces.breaks) - 2)
                 delta = log_speed + moments["rho0"] - pieces.breaks[k]
-                weights = _expanded(pieces.coefficients[:, k, :], delta)  # (p, q, l)
-                contribution = np.einsum("pql,pqlx->px", weights, change)
-            starts = np.flatnonzero(np.diff(row[mine], prepend=-1))  # rows are sorted
-            out[row[mine][starts]] += np.add.reduceat(contribution, starts, axis=0)
+                contribution = _by_interval(rows, k, delta, moments["folded"], n * n)
+            mine_rows = row[mine]
+            starts = np.flatnonzero(np.concatenate(  # rows are sorted
+                ([True], mine_rows[1:] != mine_rows[:-1])))
+            out[mine_rows[starts]] += np.add.reduceat(contribution, starts, axis=0)
         return self.galerkin.aero_scale * out.reshape(len(speeds), n, n)
 
 
-def _expanded(coefficients: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """The cubic sum_i c_i (delta + r)^i as sum_l w_l r^l: weights w (p, q, l) from
-    coefficients (q, p, 4) (ascending) and shifts delta (p,)."""
-    c = np.moveaxis(coefficients, 1, 0)  # (p, q, i)
-    weights = np.zeros(c.shape)
-    for i in range(4):
-        for j in range(i + 1):
-            weights[:, :, j] += c[:, :, i] * math.comb(i, j) * (delta ** (i - j))[:, None]
-    return weights
+def _folded(coefficients: np.ndarray, running: np.ndarray) -> np.ndarray:
+    """The running integrals H (g, q, l, x) of the powers (rho - rho(1/2))^l folded with
+    each Reynolds interval's cubics (coefficients (q, k, 4), ascending in y - break_k):
+    S_k[g, m, x] = sum_(q, l) c_q,k,(l+m) C(l+m, l) H[g, q, l, x], shape (k, g, 4 x).
+
+    Why: on interval k a piece's cubic in y = log10 V + rho is sum_i c_i (delta + r)^i,
+    r = rho - rho(1/2) and delta = log10 V + rho(1/2) - break_k; its weight of r^l is
+    sum_m c_(l+m) C(l+m, l) delta^m. So the piece's damping is sum_m delta^m times the
+    change of S_k over it: one product with 4 columns per matrix entry instead of one per
+    (q, l), and no weights per piece."""
+    terms = (_SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None]
+             * coefficients[:, :, None, :, None])  # (q, k, l, i, m): i = l + m only
+    weights = terms.sum(axis=3).transpose(1, 3, 0, 2)  # (k, m, q, l)
+    k, g = weights.shape[0], running.shape[0]
+    folded = weights.reshape(4 * k, -1) @ running.transpose(1, 2, 0, 3).reshape(
+        weights.shape[2] * 4, -1)  # (k m, g x)
+    return folded.reshape(k, 4, g, -1).transpose(0, 2, 1, 3).reshape(k, g, -1)
+
+
+def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
+                 folded: np.ndarray, entries: int) -> np.ndarray:
+    """The damping of each piece (p, entries) from its interpolation-row difference
+    ``rows`` (p, g), its Reynolds interval and its shift delta: the pieces of one interval
+    take one product with the interval's folded integrals (:func:`_folded`), then the
+    cubic in delta."""
+    block = np.empty((len(rows), 4, entries))
+    order = np.argsort(interval, kind="stable")
+    ordered = interval[order]
+    starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
+    for a, b in zip(starts, np.append(starts[1:], len(order))):
+        take = order[a:b]
+        block[take] = (rows[take] @ folded[ordered[a]]).reshape(b - a, 4, entries)
+    d = delta[:, None]
+    return ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
+
+
+def _clip(values: np.ndarray, low, high) -> np.ndarray:
+    """np.clip of values without NaN (the same result, without its per-call cost)."""
+    return np.minimum(np.maximum(values, low), high)
 
 
 def _root(function, low: np.ndarray, high: np.ndarray) -> np.ndarray:
