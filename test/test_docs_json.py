@@ -32,7 +32,7 @@ TWO_SENSORS = """\
       seed_2c:
         cable_file: package://cable_gallop_ros/config/cables/seed_2c.yaml
         accelerometer: {topic: /seed_2c/accel, rate: 2.0, design_speed: 25.0}
-        accelerometer_2: {topic: /seed_2c/accel_2, rate: 2.0}
+        accelerometer_2: {topic: /seed_2c/accel_2, rate: 2.0, design_speed: 25.0}
 """
 
 

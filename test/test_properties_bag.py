@@ -402,6 +402,19 @@ def test_deep_flow_nesting_in_qos_metadata_costs_no_time(tmp_path):
     assert time.monotonic() - start < 10.0  # was 60 s
 
 
+def test_a_bag_without_wind_and_with_many_losses_is_one_short_line(tmp_path, setup):
+    """Hypothesis found it: wind topics with unreadable QoS and no message, beside long
+    topics with unreadable QoS, listed every loss in the error (4572 characters)."""
+    with BagWriter(tmp_path / "b.mcap") as bag:
+        for topic in ("/wind/speed", "/wind/direction", *(f"/{'x' * 400}{k}" for k in range(8))):
+            bag.channel(topic, F64, metadata={"offered_qos_profiles": "7"})
+    with pytest.raises(BagError, match="no readable messages") as info:
+        replay_bag(tmp_path / "b.mcap", setup)
+    text = str(info.value)
+    assert text.startswith(str(tmp_path / "b.mcap")) and "\n" not in text
+    assert len(text) < 1500 and text.endswith("and 7 more)")
+
+
 def test_a_replay_error_names_the_bag_and_keeps_long_topics_short(tmp_path, setup):
     path = _one_channel_bag(tmp_path / "b.mcap", "/x" * 2000, "")
     with pytest.raises(BagError, match="no wind topic ending in 'wind/speed'") as info:

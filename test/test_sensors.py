@@ -25,8 +25,9 @@ from cable_gallop_ros.sensors.load_cell import (
 
 NS = 1_000_000_000
 # The first accelerometer's entries as the node declared them before the sensor interface
-# (taken from parameters.STAY_SCHEMA of main at 3feec0b): (name, type, default, unit, low,
-# high, description). Every one is read-only and in the "stay" section.
+# (taken from parameters.STAY_SCHEMA of main at 3feec0b), with the one key added since
+# (design_speed, issue 25): (name, type, default, unit, low, high, description). Every one
+# is read-only and in the "stay" section.
 BEFORE = (
     ('accelerometer.topic', str, '', '', None, None,
      "sensor_msgs/msg/Imu topic of the stay's accelerometer (header stamp = sample "
@@ -60,6 +61,11 @@ BEFORE = (
      'ERROR at this zero-to-peak modal amplitude / diameter b, WARN at 80 % of it (0.5'
      ' b: a serviceability default usually attributed to PTI DC45.1 and FHWA-'
      'HRT-05-083; no such clause was found in what could be read of either)'),
+    ('accelerometer.design_speed', float, 0.0, 'm/s', 0.0, 200.0,
+     "V_design: the reference wind speed V the stay must withstand; each window then "
+     "gives the damping demand at its mean wind direction and the reserve of the measured "
+     "structural damping against it (WARN when a mode's reserve is below zero by more "
+     "than 1.96 sigma; doc/damping.md); 0 = no demand"),
     ('accelerometer.tension_tolerance', float, 0.05, '', 0.001, 0.5,
      'WARN when the measured tension differs from the design by more than this '
      'fraction (beyond 2 sigma)'),

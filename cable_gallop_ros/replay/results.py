@@ -141,9 +141,14 @@ def close_summary(summary: ReplaySummary, level_since: dict[str, tuple[Level, in
     if summary.undecodable:
         summary.losses.append(f"{summary.undecodable} wind messages could not be decoded")
     if summary.wind_messages == 0:
+        # the first losses, the rest counted: one line a person reads (a hostile bag can
+        # hold thousands of topics with unreadable QoS)
+        shown = "; ".join(printable(x)[:300] for x in summary.losses[:3])
+        more = len(summary.losses) - 3
         raise BagError(f"{summary.bag}: no readable messages on {summary.speed_topic} and "
                        f"{summary.direction_topic}"
-                       + (f" ({'; '.join(summary.losses)})" if summary.losses else ""))
+                       + (f" ({shown}{f'; and {more} more' if more > 0 else ''})"
+                          if summary.losses else ""))
 
 
 # ---------------------------------------------------------------------------
