@@ -439,7 +439,8 @@ def _level_codes(previous, utilization, above_window, warn: float, band: float):
 
 
 def next_level_predicted(previous: Level, utilization: float, above_window: bool,
-                         amplitude: float, limit: float, warn: float, band: float) -> Level:
+                         amplitude: float, limit: float, warn: float, band: float,
+                         galloping: bool | None = None) -> Level:
     """:func:`next_level` with the predicted limit-cycle ``amplitude`` / b [-] of the
     model's amplitude table (nan: no table, or outside its speeds: :func:`next_level`).
 
@@ -448,23 +449,28 @@ def next_level_predicted(previous: Level, utilization: float, above_window: bool
     0), OK when none does (the table, not the utilisation, decides there); below the onset a
     stable cycle that coexists with the cable at rest (a subcritical branch) is WARN, and
     a stay that was ERROR stays ERROR as long as one does: falling, the cable stays on
-    its cycle until the wind is below the cycle's lowest speed.
+    its cycle until the wind is below the cycle's lowest speed. ``galloping``: the stay's
+    last assessed level was ERROR (default: ``previous`` is ERROR); the monitor keeps it
+    through STALE and NOT_ASSESSED, which say nothing of the cable's motion, so that an
+    anemometer outage does not end the hold.
     """
     return _LEVELS[_predicted_codes(previous, utilization, above_window, amplitude, limit,
-                                    warn, band)]
+                                    warn, band, galloping)]
 
 
 def _predicted_codes(previous, utilization, above_window, amplitude, limit, warn: float,
-                     band: float):
+                     band: float, galloping=None):
     """:func:`next_level_predicted` on level codes, with operators only (a float or a
     numpy array of stays alike, like :func:`_level_codes`)."""
+    if galloping is None:
+        galloping = previous == Level.ERROR
     known = (amplitude == amplitude) * 1  # not nan
     cycle = (amplitude > 0.0) * 1
     # Above a closed window the table alone decides (a cycle: WARN, none: OK); elsewhere
     # the linear rule, raised by the amplitude.
     decided = above_window * known
     codes = _level_codes(previous, utilization, above_window, warn, band) * (1 - decided)
-    held = cycle * (1 - above_window * 1) * (previous == Level.ERROR)
+    held = cycle * (1 - above_window * 1) * galloping
     raised = cycle + (((amplitude > limit) * 1 + held) > 0) * 1
     return codes + (raised > codes) * (raised - codes)
 
@@ -521,6 +527,8 @@ class _Batch:
         self.limits = np.array([s.amplitude_limit_ratio for s in stays])
         # The stays' levels as codes, kept equal to the monitor's ``levels``.
         self.codes = np.full(len(stays), int(Level.STALE), dtype=np.int64)
+        # Each stay's last assessed level was ERROR (the monitor's ``_galloping``).
+        self.galloping = np.zeros(len(stays), dtype=bool)
 
 
 def _batches(stays: list[StaySpec], batch_min: int) -> tuple[list[int], list[_Batch]]:
@@ -558,6 +566,9 @@ class WindMonitor:
         self.reconfigure(settings)
         self._last_pair_ns: int | None = None
         self.levels: dict[str, Level] = {s.name: Level.STALE for s in stays}
+        # Whether each stay's last assessed level (not STALE, not NOT_ASSESSED) was ERROR:
+        # the subcritical hold of next_level_predicted outlasts an outage.
+        self._galloping: dict[str, bool] = {s.name: False for s in stays}
         self.input_level = Level.STALE
         self.latest: Update | None = None
 
@@ -692,7 +703,9 @@ class WindMonitor:
         else:
             level = next_level_predicted(previous, driving, above, amplitude,
                                          stay.amplitude_limit_ratio, s.warn_utilization,
-                                         s.hysteresis)
+                                         s.hysteresis, self._galloping[stay.name])
+        if level != Level.NOT_ASSESSED:
+            self._galloping[stay.name] = level == Level.ERROR
         if level != previous:
             found.append((index, self._change(wind, stay.name, previous, level, driving,
                                               above, m.reason, m.beta, m.calm, amplitude,
@@ -727,8 +740,10 @@ class WindMonitor:
             rule = (_level_codes(previous, driving, above, s.warn_utilization, s.hysteresis)
                     if batch.amplitudes is None else
                     _predicted_codes(previous, driving, above, amplitude, batch.limits,
-                                     s.warn_utilization, s.hysteresis))
+                                     s.warn_utilization, s.hysteresis, batch.galloping))
             codes = np.where(np.isnan(driving), Level.NOT_ASSESSED, rule)
+            batch.galloping = np.where(codes == Level.NOT_ASSESSED, batch.galloping,
+                                       codes == Level.ERROR)
         for k in np.flatnonzero(codes != previous).tolist():
             name = batch.names[k]
             set_name = ev.set_name(int(m["set_index"][k]))

@@ -252,3 +252,36 @@ def test_the_scalar_lookup_is_the_array_lookup_bit_for_bit():
                           for t, v in zip(thetas, speeds)])
         assert np.isfinite(scalar).any() and np.isnan(scalar).any()
         assert np.array_equal(scalar, batch, equal_nan=True)
+
+
+def test_an_anemometer_outage_does_not_end_the_hold(seed_model):
+    """ERROR above the onset at theta = 45.5 deg, then the wind stops (STALE) and comes
+    back below the onset where the subcritical cycle still exists: the stay is ERROR
+    again (the outage said nothing of the cable's motion), one by one as in a batch; below
+    the cycle's lowest speed it falls."""
+    model = dataclasses.replace(seed_model, amplitude_table=branch_table())
+    evaluator = MarginEvaluator(model)
+    direction = next(d for d in np.arange(0.0, 360.0, 0.5)
+                     if abs(math.degrees(evaluator.theta_from_direction(math.radians(d)))
+                            - 45.5) < 1e-9)
+    critical = evaluator.evaluate(math.radians(45.5), 10.0).critical_speed
+    below = (FOLD + critical) / 2.0
+    runs = []
+    for batch_min in (10, 1):
+        stays = [StaySpec(f"s{k}", evaluator, LIMIT) for k in range(3)]
+        monitor = WindMonitor(stays, MonitorSettings(window=1.0), batch_min=batch_min)
+        levels = []
+        for t, v in ((0, 17.0), (2 * 10**9, 17.0), (30 * 10**9, None), (31 * 10**9, below),
+                     (33 * 10**9, below), (40 * 10**9, 10.0), (42 * 10**9, 10.0)):
+            if v is None:
+                monitor.check_stale(t)
+                levels.append(monitor.levels["s0"])
+                continue
+            monitor.on_direction(t, direction)
+            (update,) = monitor.on_speed(t, v)
+            levels.append(Level(int(update.stays.columns(("level",))[0, 0])))
+        runs.append(levels)
+    assert runs[0] == runs[1]
+    assert runs[0][:2] == [Level.ERROR, Level.ERROR] and runs[0][2] == Level.STALE
+    assert runs[0][3:5] == [Level.ERROR, Level.ERROR]  # held after the outage
+    assert runs[0][-1] != Level.ERROR  # below the cycle's lowest speed
