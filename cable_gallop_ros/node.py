@@ -37,6 +37,7 @@ package imports this module.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import functools
 import gc
@@ -474,10 +475,8 @@ class GallopMonitorNode(Node):
                 if self._recorder is not None:
                     self._recorder.close_slot(slot)
                 continue
-            if self._recorder is None:
-                self.session.finish(entry, result, t_ns)
-                continue
-            with self._recorder.filling(slot):  # recorded at the window's place
+            with (contextlib.nullcontext() if self._recorder is None
+                  else self._recorder.filling(slot)):  # recorded at the window's place
                 self.session.finish(entry, result, t_ns)
         if failures:
             self.get_logger().error("\n".join(failures))
@@ -514,11 +513,9 @@ class GallopMonitorNode(Node):
         job = self.session.feed(entry, sample)
         if job is not None:
             if self._worker.submit(entry, job, t_ns):  # a full queue drops it, counted
-                due = None
-                if self._health.stay_of(entry).design_speed > 0.0:
-                    due = t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
                 slot = None if self._recorder is None else self._recorder.reserve_window(t_ns)
-                self._in_flight[(entry.key, t_ns)] = [due, slot]
+                self._in_flight[(entry.key, t_ns)] = [self._health.fleet_due(entry, t_ns),
+                                                      slot]
 
     # -- inputs -------------------------------------------------------------
 

@@ -200,7 +200,7 @@ class OutputRecorder:
     def _hold_or_write(self, entry: list) -> None:
         if self._filling is not None:  # an analysed window's outputs, at its place
             self._filling.records.append(entry)
-        elif self._held or not _ready(entry):  # behind a record not ready yet, or one
+        elif self._held or not _ready(entry):  # behind one not ready yet, or not ready
             self._held.append(entry)
         else:
             self._write_now(*entry)

@@ -238,7 +238,7 @@ def vibration_status(stay: StayVibration, node_label: str, now_ns: int) -> Statu
 def _reserve_values(out: _Builder, stay: StayVibration) -> None:
     """The damping demand for V_design and the measured structural damping's reserve
     against it, per mode, of the stay's latest window (a stay with a design speed)."""
-    design_speed = stay.sensors[0].monitor.settings.design_speed
+    design_speed = stay.design_speed
     if not design_speed > 0.0:
         return
     out.add("design speed [m/s]", _fmt(design_speed))

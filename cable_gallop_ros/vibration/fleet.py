@@ -358,8 +358,7 @@ def combine_windows(stay: StayModel, results: list[tuple[str, HealthResult]],
     level, why = response_level(results[worst][1].window.response, tension,
                                 tension_tolerance, results[worst][0] if named else "")
     first = results[0][1]
-    reserve = (first.reserve if len(results) == 1 else
-               structural_reserve(stay, first.window.model, first.demand, damping))
+    reserve = structural_reserve(stay, first.window.model, first.demand, damping)
     level, why = reserve_level(level, why, reserve)
     return CombinedWindow(max(w.end_ns for _, w in windows),
                           tuple(name for name, _ in results), frequency, damping, onset,
@@ -636,8 +635,8 @@ class FleetHealth:
                 window = stay.load_cell.window_force(result.window.start_ns, end_ns)
             combined = self._with_load_cell(stay.load_cell, window, combined)
         stay.last = (combined, t_ns)
-        if stay.design_speed > 0.0:
-            shown_from = t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
+        shown_from = self.fleet_due(entry, t_ns)
+        if shown_from is not None:
             if self._fleet_time is not None and shown_from <= self._fleet_time:
                 stay.fleet_late += 1
             stay.fleet_pending.append((shown_from, least_reserve(combined.reserve)))
@@ -673,6 +672,14 @@ class FleetHealth:
     def levels(self) -> dict[str, str]:
         """{stay: vibration level name} of the stays with an accelerometer."""
         return {entry.name: entry.level.name for entry in self.stays}
+
+    def fleet_due(self, entry: StayHealth, t_ns: int) -> int | None:
+        """From when [ns] the fleet message shows the reserve of the window of ``entry``
+        cut by the sample logged at ``t_ns``: one step later; None when its stay has no
+        design speed."""
+        if not self.stay_of(entry).design_speed > 0.0:
+            return None
+        return t_ns + int(round(entry.monitor.settings.accumulator.step * 1e9))
 
     def fleet_column(self, t_ns: int) -> np.ndarray | None:
         """The fleet message's :data:`outputs.FLEET_RESERVE` column at the update time
