@@ -97,7 +97,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           load_cell_topic=args.load_cell_topic,
                           load_cell_anchorage=args.load_cell_anchorage,
                           progress=progress_printer("identify"), engine=args.engine,
-                          design_speed=args.design_speed or 0.0)
+                          # every window's demand (~50 ms each) only for the reserve figure
+                          design_speed=(args.design_speed or 0.0) if args.figures else 0.0)
     if args.retuned_cable:
         retune(result, args.retuned_cable)
     if args.figures:
