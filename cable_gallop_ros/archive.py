@@ -6,11 +6,14 @@ bags (any other folder: every .mcap directly inside, sorted by name, then every 
 folder inside, by name).
 
 The rule for state across bags: **each bag replays independently**, from a fresh
-monitor (STALE until its first pair, its own final STALE). Nothing is guessed from
+monitor (STALE until its first pair, its own final STALE) and fresh accelerometer
+windows (a window never spans two bags). Nothing is guessed from
 timestamps. So a bag boundary shows as a short STALE (the window starts empty again),
 the per-bag summaries add up to the merged one, and the result does not depend on how
 bags are spread over workers: they are merged per stay in time order (start time, then
-path) whatever the worker count or the engine that ran them.
+path) whatever the worker count or the engine that ran them. A bag with the stays'
+accelerometers (the parameters give them) is replayed with its cable health, and every
+analysed window joins its stay's archive statistics (:mod:`archive_health`).
 
 Parallelism: ``jobs`` local processes (:class:`concurrent.futures.ProcessPoolExecutor`)
 or a Dask distributed scheduler (``scheduler``: its address, or a
@@ -20,7 +23,6 @@ worker once.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import os
@@ -32,6 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .archive_health import HealthSeries, series_text
 from .archive_stats import Episodes, ExceedanceAccumulator, ExceedanceTable, episodes
 from .bag import BagError, BagMissingError
 from .bag.reading import bag_files, bag_size, is_rosbag2_folder
@@ -100,6 +103,7 @@ class BagResult:
             :func:`missing_bags`), as opposed to a damaged one.
         worker: where a missing bag was looked for ("host pid N", or a Dask worker's
             address); "" otherwise (the results do not depend on the workers).
+        health: per stay, (time [s], values) of each analysed accelerometer window.
     """
 
     bag: str
@@ -110,6 +114,7 @@ class BagResult:
     error: str | None = None
     missing: bool = False
     worker: str = ""
+    health: dict[str, list[tuple[float, dict[str, float]]]] = field(default_factory=dict)
 
     @property
     def wind_messages(self) -> int:
@@ -137,17 +142,15 @@ def replay_one(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = Rep
                                                          * NS_PER_S)))
     try:
         size = bag_size(bag)
-        # The wind alone: an archive's summaries and tables are of the wind (the
-        # accelerometers' health is a single bag's replay).
-        summary = replay_bag(bag, dataclasses.replace(setup, parameters=None), options,
-                             progress=progress, exceedance=accumulator)
+        summary = replay_bag(bag, setup, options, progress=progress,
+                             exceedance=accumulator)
     except (BagError, OSError) as exc:
         missing = isinstance(exc, (BagMissingError, OSError))
         return BagResult(str(bag), {}, None, time.perf_counter() - started,
                          _size_or_zero(bag), error=str(exc) or type(exc).__name__,
                          missing=missing, worker=_worker_name() if missing else "")
     return BagResult(str(bag), summary.to_json(), accumulator.table,
-                     time.perf_counter() - started, size)
+                     time.perf_counter() - started, size, health=summary.health_windows)
 
 
 def _worker_name() -> str:
@@ -321,6 +324,7 @@ class StayArchive:
     least_margin_bag: str | None = None
     warn_episodes: Episodes = field(default_factory=Episodes)
     error_episodes: Episodes = field(default_factory=Episodes)
+    vibration: HealthSeries = field(default_factory=HealthSeries)
 
     def to_json(self) -> dict:
         def number(x):
@@ -339,6 +343,7 @@ class StayArchive:
             "least_margin_bag": self.least_margin_bag,
             "warn_or_worse_episodes": self.warn_episodes.to_json(),
             "error_episodes": self.error_episodes.to_json(),
+            "vibration": self.vibration.to_json(),
         }
 
 
@@ -442,6 +447,7 @@ def merge(results: list[BagResult]) -> ArchiveSummary:
                 episodes(s["changes"], name, end, WARN_OR_WORSE))
             a.error_episodes = a.error_episodes.merged(
                 episodes(s["changes"], name, end, ("ERROR",)))
+            a.vibration.extend(r.health.get(name, []))
     if starts:
         merged.span_seconds = max(ends) - min(starts)
     return merged
@@ -493,6 +499,8 @@ def archive_text(summary: ArchiveSummary, title: str = "archive") -> str:
                      + ("n/a" if least is None else
                         f"{least:.3f} m/s at {data['least_margin_time']:.1f} s in "
                         f"{data['least_margin_bag']}"))
+    for name, s in summary.stays.items():
+        lines += series_text(name, s.vibration)
     if summary.rejected:
         lines.append("  rejected input: " + ", ".join(f"{k} {v}" for k, v in
                                                        summary.rejected.items()))

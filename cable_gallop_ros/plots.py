@@ -552,7 +552,8 @@ def _html_table(rows: list[dict], columns: list[str]) -> str:
 
 def archive_section_html(archive, stay: str) -> str:
     """HTML of an archive's statistics for one stay: numbers, episodes, the exceedance
-    table (hours per level by sector and speed bin), the roses and the level timeline.
+    table (hours per level by sector and speed bin), the cable health over the archive
+    (with accelerometers), the roses and the level timeline.
 
     Args:
         archive: an :class:`archive.ArchiveSummary`.
@@ -582,6 +583,13 @@ def archive_section_html(archive, stay: str) -> str:
     parts = ["<h2>Archive</h2>", _html_table(numbers, ["quantity", "value"]),
              "<h2>Exceedance by wind sector and speed</h2>",
              _html_table(mine["exceedance"], columns)]
+    vibration = mine["vibration"]
+    if vibration["windows"]:  # the accelerometer windows of every bag, with their trends
+        rows = [{"quantity": name} | q for name, q in vibration["quantities"].items()]
+        parts += [f"<h2>Cable health: {vibration['windows']} windows in {vibration['bags']} "
+                  "bags (units of each topic; trends per day)</h2>", _html_table(
+                      rows, ["quantity", "windows", "mean", "min", "max", "trend_per_day",
+                             "trend_sigma_per_day"])]
     for caption, figure in (
             ("Wind and exceedance roses", figure_exceedance_rose(archive.table, stay)),
             ("Level over the archive", figure_level_timeline(archive.steps.get(stay, []),

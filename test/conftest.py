@@ -43,7 +43,8 @@ LIVE_ROS_GROUP = "live_ros"
 #: (doc/building.md): the numerics, the monitor, configuration and model files in-process.
 SLOW_FILES = LIVE_ROS_FILES | PARTLY_LIVE_FILES | frozenset({
     "test_docs_commands.py", "test_docs.py", "test_dashboard.py", "test_dashboard_foxglove.py",
-    "test_archive.py", "test_bag.py", "test_cli.py", "test_faults_catalogue.py",
+    "test_archive.py", "test_archive_health.py", "test_bag.py", "test_cli.py",
+    "test_faults_catalogue.py",
     "test_plots.py", "test_properties_bag.py", "test_vector_replay.py",
     "test_vibration_bags.py", "test_vibration_damping.py", "test_vibration_health.py",
     "test_vibration_monitor.py", "test_vibration_plots.py",
@@ -57,8 +58,9 @@ SLOW_FILES = LIVE_ROS_FILES | PARTLY_LIVE_FILES | frozenset({
 #: are built once).
 SPREAD_FILES = frozenset({"test_docs_commands.py"})
 #: Files that share session fixtures worth building once (the nonlinear models of the seed
-#: stay): one xdist group for them all.
-SHARED_GROUPS = {"test_nonlinear.py": "nonlinear", "test_postcritical.py": "nonlinear"}
+#: stay; the simulated calm record): one xdist group for each.
+SHARED_GROUPS = {"test_nonlinear.py": "nonlinear", "test_postcritical.py": "nonlinear",
+                 "test_vibration_bags.py": "calm_record", "test_archive_health.py": "calm_record"}
 _here = Path(__file__).resolve().parent
 assert all((_here / name).is_file() for name in SLOW_FILES | SPREAD_FILES)
 assert not PARTLY_LIVE_FILES & LIVE_ROS_FILES

@@ -36,6 +36,18 @@ TWO_SENSORS = """\
 """
 
 
+#: One accelerometer with hourly windows: an archive of two 3 h bags gives 6 windows.
+HOURLY_WINDOWS = """\
+/**/gallop_monitor:
+  ros__parameters:
+    stay_names: [seed_2c]
+    stays:
+      seed_2c:
+        cable_file: package://cable_gallop_ros/config/cables/seed_2c.yaml
+        accelerometer: {topic: /seed_2c/accel, rate: 2.0, window: 3600.0, step: 3600.0}
+"""
+
+
 def cli(*args, cwd: Path, env: dict | None = None, status: int = 0) -> str:
     result = subprocess.run([sys.executable, "-m", "cable_gallop_ros.cli", *map(str, args)],
                             capture_output=True, text=True, timeout=300, cwd=cwd, env=env)
@@ -319,7 +331,11 @@ def test_replay_of_an_archive(work):
     archive = cli_json("replay", *bags, "--stats-csv", work / "stats.csv", cwd=work)
     compared = cli_json("replay", *bags, "--compare-set", "window=5", cwd=work)
     assert set(compared) == {"A", "B", "difference"}
-    check("`replay --json` of an archive", archive, compared["A"], compared["B"])
+    (work / "hourly.yaml").write_text(HOURLY_WINDOWS, encoding="utf-8")
+    health = cli_json("replay", BAGS / "vibration_calm.mcap", BAGS / "vibration_tension_loss.mcap",
+                      "--params", work / "hourly.yaml", cwd=work)
+    assert health["stays"]["seed_2c"]["vibration"]["windows"] == 6
+    check("`replay --json` of an archive", archive, compared["A"], compared["B"], health)
     check("`replay --json` of an archive", {"difference": compared["difference"]}, table=1)
     with open(work / "stats.csv", encoding="utf-8", newline="") as stream:
         header = next(csv.reader(stream))

@@ -60,7 +60,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
               "bag.arrays", "bag.imu_arrays",
               "bag.recovery", "interfaces", "recording", "wind_bags", "vibration_bags"]),
     # offline over bags: replay, archives, identification, figures
-    ("offline", ["archive_stats", "replay", "replay.setup", "replay.results",
+    ("offline", ["archive_stats", "archive_health", "replay", "replay.setup", "replay.results",
                  "replay.vector", "replay.engines", "archive", "vibration_analysis",
                  "amplitude_comparison",
                  "plots", "damper_plots"]),

@@ -221,6 +221,7 @@ def _replay_stream(bag: Path, summary: ReplaySummary, setup: ReplaySetup,
                    monitor.stats.rejected, report, messages, undecodable)
     if health:
         summary.health = health_summary(health, outputs.health_windows)
+        summary.health_windows = outputs.health_windows
     return summary
 
 

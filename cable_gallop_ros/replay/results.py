@@ -67,6 +67,11 @@ class ReplaySummary:
     ignored_topics: dict[str, str] = field(default_factory=dict)
     undecodable: int = 0
     health: dict[str, dict] = field(default_factory=dict)
+    #: per stay, (time [s, bag clock], values) of every analysed window, in order: what
+    #: an archive merges (:mod:`archive_health`); not in the JSON (its ``health`` has the
+    #: count and the last window)
+    health_windows: dict[str, list[tuple[float, dict[str, float]]]] = field(
+        default_factory=dict)
 
     def to_json(self) -> dict:
         """JSON-ready form (documented in doc/json.md)."""
@@ -245,7 +250,7 @@ class ReplayOutputs:
         self._fleet: FleetMessages | None = None
         self.announced: Counter[int] = Counter()  # diagnostics times published on changes
         self.level_since: dict[str, tuple[Level, int]] = {}
-        self.health_windows: dict[str, list[dict[str, float]]] = {}
+        self.health_windows: dict[str, list[tuple[float, dict[str, float]]]] = {}
 
     def account(self, update: Update) -> None:
         """Summary and CSV rows of every update, published or not."""
@@ -284,7 +289,7 @@ class ReplayOutputs:
             self.recorder.record_diagnostics(encode_diagnostic_array(t_ns, array), t_ns)
 
     def publish_health(self, stay: str, values: list[tuple[str, float]], t_ns: int) -> None:
-        self.health_windows.setdefault(stay, []).append(dict(values))
+        self.health_windows.setdefault(stay, []).append((t_ns / 1e9, dict(values)))
         if self.recorder:
             self.recorder.record_health(stay, values, t_ns)
 
@@ -324,13 +329,14 @@ class ReplayOutputs:
                         f"{exc.strerror or type(exc).__name__}")
 
 
-def health_summary(health: FleetHealth, windows: dict[str, list[dict[str, float]]]
-                    ) -> dict[str, dict]:
+def health_summary(health: FleetHealth,
+                   windows: dict[str, list[tuple[float, dict[str, float]]]]
+                   ) -> dict[str, dict]:
     """Per stay with an accelerometer: its windows, levels and input counters (of its
     first accelerometer; with several, each one's under ``sensors``)."""
     out = {}
     for stay in health.stays:
-        mine = windows.get(stay.name, [])
+        mine = [values for _, values in windows.get(stay.name, [])]
         inputs = {entry.sensor: {
             "topic": entry.topic, "input": {
                 "accepted": entry.monitor.stats.accepted,

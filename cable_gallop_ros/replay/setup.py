@@ -89,7 +89,9 @@ def replay_setup(params_path: str | Path | None = None, sets: list[str] = (),
     Args:
         params_path: ros__parameters YAML (default: the shipped config/monitor.yaml).
         sets: ``NAME=VALUE`` overrides of node parameters.
-        model_path: one model file to monitor instead of the params' stays.
+        model_path: one model file to monitor instead of the params' stays; a stay of
+            that name in the params keeps its other parameters (its sensors, bearing),
+            with this model instead of its own model or cable file.
         stay: that stay's name (default: the model's cable name).
 
     Raises:
@@ -107,8 +109,9 @@ def replay_setup(params_path: str | Path | None = None, sets: list[str] = (),
     params = params.with_values(changes)
     if model_path is not None:
         name = stay or load_model(model_path).cable_name
+        own = params.stays.get(name, parameters.stay_defaults())
         params = NodeParameters(params.values | {"stay_names": [name]},
-                                {name: parameters.stay_defaults() | {"model_file": model_path}},
+                                {name: own | {"model_file": str(model_path), "cable_file": ""}},
                                 params.source)
     values = params.values
     stays = load_stays(params)
