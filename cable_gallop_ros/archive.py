@@ -174,16 +174,51 @@ def _size_or_zero(bag: str | Path) -> int:
 _WORKER: dict = {}
 
 
-def _init_worker(setup: ReplaySetup, options: ReplayOptions) -> None:
-    _WORKER["setup"], _WORKER["options"] = setup, options
+def _init_worker(task: Callable, shipped) -> None:
+    _WORKER["task"], _WORKER["shipped"] = task, shipped
 
 
-def _replay_in_worker(bag: str) -> BagResult:
-    return replay_one(bag, _WORKER["setup"], _WORKER["options"])
+def _run_in_worker(bag: str):
+    return _WORKER["task"](bag, _WORKER["shipped"])
+
+
+def _replay_task(bag: str, shipped) -> BagResult:
+    setup, options = shipped
+    return replay_one(bag, setup, options)
 
 
 # ---------------------------------------------------------------------------
 # many bags
+
+
+def map_bags(task: Callable, shipped, bags: list[Path], jobs: int, scheduler,
+             finished: Callable, what: str = "replay") -> list:
+    """``task(bag, shipped)`` for every bag on ``jobs`` local processes or a Dask
+    scheduler (an address or a ``distributed.Client``), ``shipped`` sent to each worker
+    once; each result passed through ``finished(bag as given, result)`` as it arrives.
+
+    Returns:
+        What ``finished`` returned, in the order the bags finished.
+
+    Raises:
+        ArchiveError: a worker process died, or the cluster is unreachable or failed
+            (``what`` names the work in the message); nothing is returned then.
+    """
+    if scheduler is not None:
+        return _on_dask(task, shipped, bags, scheduler, finished)
+    results = []
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
+                                 initargs=(task, shipped)) as pool:
+            futures = {pool.submit(_run_in_worker, str(b)): str(b) for b in bags}
+            results = [finished(futures[f], f.result()) for f in as_completed(futures)]
+    except BrokenProcessPool:
+        # A worker killed (out of memory, a signal): nothing of this run is merged.
+        raise ArchiveError(
+            f"a {what} worker process died after {len(results)} of {len(bags)} bags "
+            "(killed? out of memory?); nothing was merged: run again, or with fewer "
+            "--jobs") from None
+    return results
 
 
 def replay_archive(bags: list[Path], setup: ReplaySetup,
@@ -213,7 +248,8 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
     total = sum(_size_or_zero(b) for b in bags)
     done = [0, 0]
 
-    def finished(result: BagResult) -> BagResult:
+    def finished(bag: str, result: BagResult) -> BagResult:
+        result.bag = bag  # named as the user named it (a Dask worker got it absolute)
         done[0] += result.size
         done[1] += result.wind_messages
         if progress is not None:
@@ -221,31 +257,18 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
         return result
 
     jobs = max(1, min(jobs, len(bags), MAX_JOBS))
-    if scheduler is not None:
-        results = _on_dask(bags, setup, options, scheduler, finished)
-    elif jobs <= 1:
+    if scheduler is None and jobs <= 1:
         results = []
         for bag in bags:
             partial = None if progress is None else (
                 lambda read, size, base=done[0]: progress(base + read, total, done[1]))
-            results.append(finished(replay_one(bag, setup, options, partial)))
+            results.append(finished(str(bag), replay_one(bag, setup, options, partial)))
     else:
-        results = []
-        try:
-            with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker,
-                                     initargs=(setup, options)) as pool:
-                futures = [pool.submit(_replay_in_worker, str(b)) for b in bags]
-                results = [finished(f.result()) for f in as_completed(futures)]
-        except BrokenProcessPool:
-            # A worker killed (out of memory, a signal): nothing of this run is merged.
-            raise ArchiveError(
-                f"a replay worker process died after {len(results)} of {len(bags)} bags "
-                "(killed? out of memory?); nothing was merged: run again, or with fewer "
-                "--jobs") from None
+        results = map_bags(_replay_task, (setup, options), bags, jobs, scheduler, finished)
     return sorted(results, key=lambda r: (r.start_time is None, r.start_time or 0.0, r.bag))
 
 
-def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
+def _on_dask(task, shipped, bags, scheduler, finished) -> list:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -261,22 +284,20 @@ def _on_dask(bags, setup, options, scheduler, finished) -> list[BagResult]:
         except (OSError, TimeoutError, ValueError) as exc:
             raise ArchiveError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
 
-    results: list[BagResult] = []
+    results: list = []
     # A lost scheduler makes the client log a traceback per reconnection attempt from
     # its own thread; the one line below says it instead.
     client_log = logging.getLogger("distributed.client")
     level = client_log.level
     client_log.setLevel(logging.CRITICAL)
     try:
-        shipped = client.scatter((setup, options), broadcast=True)
+        sent = client.scatter(shipped, broadcast=True)
         # Absolute paths: a worker's working folder is its own, not the client's.
         given = {str(Path(b).absolute()): str(b) for b in bags}
-        futures = [client.submit(_replay_shipped, path, shipped, pure=False)
-                   for path in given]
-        for future in dask_completed(futures):
-            result = future.result()
-            result.bag = given.get(result.bag, result.bag)  # named as the user named it
-            results.append(finished(result))
+        futures = {client.submit(task, path, sent, pure=False): name
+                   for path, name in given.items()}
+        for future in dask_completed(list(futures)):
+            results.append(finished(futures[future], future.result()))
         client_log.setLevel(level)  # kept quiet after a failure: it goes on retrying
         return results
     except (OSError, TimeoutError, CancelledError, KilledWorker) as exc:
@@ -298,11 +319,6 @@ def scheduler_text(scheduler) -> str:
         return scheduler
     address = getattr(getattr(scheduler, "scheduler", None), "address", None)
     return address if isinstance(address, str) else "the client's scheduler"
-
-
-def _replay_shipped(bag: str, shipped) -> BagResult:
-    setup, options = shipped
-    return replay_one(bag, setup, options)
 
 
 # ---------------------------------------------------------------------------
@@ -500,7 +516,7 @@ def archive_text(summary: ArchiveSummary, title: str = "archive") -> str:
                         f"{least:.3f} m/s at {data['least_margin_time']:.1f} s in "
                         f"{data['least_margin_bag']}"))
     for name, s in summary.stays.items():
-        lines += series_text(name, s.vibration)
+        lines += series_text(name, s.vibration.to_json())
     if summary.rejected:
         lines.append("  rejected input: " + ", ".join(f"{k} {v}" for k, v in
                                                        summary.rejected.items()))

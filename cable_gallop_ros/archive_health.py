@@ -84,16 +84,16 @@ def quantity_statistics(times: np.ndarray, values: np.ndarray) -> dict:
     return out
 
 
-def series_text(name: str, series: HealthSeries) -> list[str]:
-    """Lines of the text report for one stay's windows (the mean and trend of the
-    tension, of each mode's frequency and of its measured damping)."""
-    if not series.windows:
+def series_text(name: str, data: dict) -> list[str]:
+    """Lines of the text report for one stay's windows (``data``:
+    :meth:`HealthSeries.to_json`): the mean and trend of the tension, of each mode's
+    frequency and of its measured damping."""
+    if not data["windows"]:
         return []
-    lines = [f"  {name} vibration: {len(series.windows)} windows in {series.bags} bags"]
-    for quantity in series.quantities():
+    lines = [f"  {name} vibration: {data['windows']} windows in {data['bags']} bags"]
+    for quantity, s in data["quantities"].items():
         if quantity.split("/")[0] not in TEXT_QUANTITIES:
             continue
-        s = series.statistics(quantity)
         trend = ("no trend (fewer than 3 windows)" if s["trend_per_day"] is None else
                  f"trend {s['trend_per_day']:+.4g} ± {s['trend_sigma_per_day']:.2g} per day")
         lines.append(f"    {quantity}: mean {s['mean']:.6g} over {s['windows']} windows "

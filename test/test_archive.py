@@ -324,7 +324,7 @@ def test_a_dead_dask_scheduler_is_one_line(archive, monkeypatch):
     assert "\n" not in text
 
 
-def _die_in_worker(bag: str):
+def _die_in_worker(bag: str, shipped):
     """A replay worker killed mid-run (as by the kernel's out-of-memory killer)."""
     import os
 
@@ -336,7 +336,7 @@ def test_a_worker_process_that_dies_is_one_line(archive, monkeypatch):
 
     folder, params = archive
     # The pool's processes are forked from this one: they run the patched function.
-    monkeypatch.setattr(archive_module, "_replay_in_worker", _die_in_worker)
+    monkeypatch.setattr(archive_module, "_replay_task", _die_in_worker)
     with pytest.raises(archive_module.ArchiveError) as caught:
         replay_archive(archive_bags([folder]), replay_setup(params), jobs=2)
     text = str(caught.value)

@@ -135,3 +135,78 @@ def test_the_report_of_the_archive_shows_the_cable_health(days, model_path, tmp_
     assert "Cable health: 9 windows in 3 bags" in page
     for text in ("frequency/v1", "measured_damping/v1", "trend_sigma_per_day"):
         assert text in page, text
+
+
+# ---------------------------------------------------------------------------
+# identify over the archive
+
+
+def identify_options(**more) -> dict:
+    """identify_bag's options for the archive's windows (those of the params)."""
+    return {"stay": STAY, "position": SENSOR["position"], "axis_map": ("+a1", "+a2", "+a3"),
+            "window": SENSOR["window"], "step": SENSOR["step"],
+            "output_rate": SENSOR["output_rate"]} | more
+
+
+def without_timings(merged: dict) -> dict:
+    """The JSON identify prints (nan as null), without the timings."""
+    from cable_gallop_ros.identify_archive import TIMING_KEYS
+    from cable_gallop_ros.report_json import json_ready
+
+    return json_ready(merged | {"bags": [{k: v for k, v in b.items() if k not in TIMING_KEYS}
+                                         for b in merged["bags"]]})
+
+
+def test_identify_of_the_archive_has_the_replays_statistics(serial, days):
+    from cable_gallop_ros.config import load_cable
+    from cable_gallop_ros.identify_archive import identify_archive
+    from cable_gallop_ros.package_data import resolve_path
+
+    _, bags, results = serial
+    design = load_cable(resolve_path(CABLE))
+    merged = identify_archive(bags, design, identify_options())
+    assert [b["bag"] for b in merged["bags"]] == [str(b) for b in bags]
+    replayed = merge(results).to_json()["stays"][STAY]["vibration"]
+    # the same windows analysed the same way: the node's values, at the same times
+    assert merged["stays"][STAY] == replayed
+    assert merged["losses"] == []
+
+
+def test_identify_of_the_archive_is_the_same_on_processes_and_dask(serial, tmp_path):
+    from distributed import Client, LocalCluster
+
+    from cable_gallop_ros.identify_archive import identify_archive
+
+    _, bags, _ = serial
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not an MCAP file")
+    bags = [*bags, broken]
+    one_by_one = without_timings(identify_archive(bags, None, identify_options()))
+    assert one_by_one["bags"][-1]["bag"] == str(broken) and "error" in one_by_one["bags"][-1]
+    assert len(one_by_one["losses"]) == 1 and str(broken) in one_by_one["losses"][0]
+    pooled = identify_archive(bags, None, identify_options(), jobs=2)
+    assert without_timings(pooled) == one_by_one
+    with LocalCluster(n_workers=2, processes=False, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        on_dask = identify_archive(bags, None, identify_options(), scheduler=client)
+    assert without_timings(on_dask) == one_by_one
+
+
+def test_identify_command_on_an_archive(days, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    folder, _ = days
+    command = [sys.executable, "-m", "cable_gallop_ros.cli", "identify", str(folder),
+               "--window", "600", "--step", "300", "--jobs", "2"]
+    result = subprocess.run([*command, "--json"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    merged = json.loads(result.stdout)
+    assert len(merged["bags"]) == 3 and merged["stays"][STAY]["bags"] == 3
+    text = subprocess.run(command[:-2], capture_output=True, text=True, timeout=600)
+    assert text.returncode == 0 and "seed_2c vibration: 9 windows in 3 bags" in text.stdout
+    refused = subprocess.run([*command, "--figures", str(tmp_path)], capture_output=True,
+                             text=True, timeout=60)
+    assert refused.returncode == 2 and "--figures takes one bag" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1

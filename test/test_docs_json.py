@@ -304,7 +304,11 @@ def test_identify(work):
     load_cell = cli_json("identify", BAGS / "vibration_load_cell.mcap", cwd=work)
     assert calm["retuned_cable"] is None and retuned["retuned_cable"]["V_cr_shift"] < 0
     assert calm["load_cell"] is None and load_cell["load_cell"]["agree"] is True
-    check("`identify --json`", calm, retuned, load_cell)
+    several = cli_json("identify", BAGS / "vibration_calm.mcap",
+                       BAGS / "vibration_tension_loss.mcap", "--window", "3600", cwd=work)
+    assert several["stays"]["seed_2c"]["windows"] == 6
+    check("`identify --json`", calm, retuned, load_cell, *several["bags"])
+    check("`identify --json` of several bags", several)
 
 
 def test_replay_of_one_bag(work):

@@ -62,7 +62,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     # offline over bags: replay, archives, identification, figures
     ("offline", ["archive_stats", "archive_health", "replay", "replay.setup", "replay.results",
                  "replay.vector", "replay.engines", "archive", "vibration_analysis",
-                 "amplitude_comparison",
+                 "identify_archive", "amplitude_comparison",
                  "plots", "damper_plots"]),
     # the dashboard's ROS-free parts: the one adapter to the output vocabulary, CDR of the
     # messages it reads whole, its bounded state, the roses, the bag feed, the web and

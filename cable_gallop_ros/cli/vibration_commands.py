@@ -11,10 +11,12 @@ import sys
 import time
 from pathlib import Path
 
-from ..bag.reading import bag_files
+from ..archive import MAX_JOBS, archive_bags
+from ..bag.reading import bag_files, is_rosbag2_folder
 from ..config import load_cable
 from ..damping_demand import damping_reserve, demand_at
 from ..files import check_output_files, check_outputs, require_memory
+from ..identify_archive import archive_identify_text, identify_archive
 from ..mechanics.angles import theta_from_direction
 from ..mechanics.damper import modal_damping_ratios
 from ..model_file import load_model
@@ -27,7 +29,14 @@ from ..vibration_bags import (
     preset_recipe,
     write_vibration_bag,
 )
-from .common import CommandLineError, emit_json, finite_number, progress_printer
+from .bag_commands import positive_int
+from .common import (
+    CommandLineError,
+    archive_progress_printer,
+    emit_json,
+    finite_number,
+    progress_printer,
+)
 from .figure_commands import figure_module
 
 #: identify's exit status when it analysed no window (0: results, 1: a bug, 2: a user
@@ -77,6 +86,13 @@ FIGURES = ("vibration_damping", "vibration_timeline", "vibration_reserve")
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
+    bags = archive_bags(args.bag)
+    if len(bags) != 1 or Path(args.bag[0]).is_dir() and not is_rosbag2_folder(args.bag[0]):
+        return _identify_many(args, bags)
+    if args.jobs != 1 or args.scheduler:
+        raise CommandLineError("--jobs and --scheduler spread many bags; one bag is "
+                               "identified in this process")
+    args.bag = bags[0]
     inputs = [*bag_files(args.bag), *(resolve_path(p) for p in (args.cable, args.model) if p)]
     outputs = {"--retuned-cable": args.retuned_cable}
     if args.figures:
@@ -128,6 +144,30 @@ def cmd_identify(args: argparse.Namespace) -> int:
         if against is not None:
             print(_against_text(against))
     return 0 if result.results else NOTHING_ANALYSED  # the reason says why
+
+
+def _identify_many(args: argparse.Namespace, bags) -> int:
+    """identify over an archive: each bag alone, in parallel, merged (identify_archive)."""
+    for option, given in (("--retuned-cable", args.retuned_cable), ("--figures", args.figures),
+                          ("--design-speed", args.design_speed is not None)):
+        if given:
+            raise CommandLineError(f"{option} takes one bag; {len(bags)} were given")
+    check_outputs({}, [*(f for bag in bags for f in bag_files(bag)),
+                       *(resolve_path(p) for p in (args.cable, args.model) if p)])
+    options = {"stay": args.stay, "position": args.position,
+               "axis_map": axis_map_of(args.axis_map), "window": args.window,
+               "step": args.step, "output_rate": args.output_rate,
+               "speed_topic": args.speed_topic, "direction_topic": args.direction_topic,
+               "load_cell_topic": args.load_cell_topic,
+               "load_cell_anchorage": args.load_cell_anchorage, "engine": args.engine}
+    merged = identify_archive(bags, design_of(args), options, args.jobs, args.scheduler,
+                              archive_progress_printer("identify"))
+    if args.json:
+        emit_json(merged)
+    else:
+        print(archive_identify_text(merged))
+    analysed = any(one.get("windows") for one in merged["bags"])
+    return 0 if analysed else NOTHING_ANALYSED
 
 
 def _against_demand(result, design_speed: float) -> dict:
@@ -187,7 +227,9 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("identify", help="frequencies, damping, tension and levels of a stay "
                        "from an accelerometer bag, checked against the model")
-    p.add_argument("bag", help="MCAP file or rosbag2 folder with a sensor_msgs/msg/Imu topic")
+    p.add_argument("bag", nargs="+",
+                   help="MCAP file or rosbag2 folder with a sensor_msgs/msg/Imu topic; "
+                   "several, or folders of them: each identified alone and merged")
     p.add_argument("--stay", help="stay name: its Imu topic /<stay>/accel (default: the only one)")
     p.add_argument("--cable", help="the stay's design, a cable YAML (or package:// URL)")
     p.add_argument("--model", help="the stay's design, a model file from `precompute`")
@@ -218,5 +260,11 @@ def add_parsers(sub) -> None:
                    help="the bag's reader: stream (message by message), vector (the "
                    "accelerometers as arrays from whole chunks) or auto (vector); the same "
                    "results")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help=f"bags identified in parallel locally (at most the number of bags and "
+                   f"{MAX_JOBS})")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="identify the bags on this Dask distributed scheduler (e.g. "
+                   "tcp://host:8786)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_identify)
