@@ -28,8 +28,8 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
     ("numerics", [
         "mechanics", "mechanics.angles", "mechanics.wind_profile", "mechanics.catenary",
         "mechanics.modes", "mechanics.galerkin", "mechanics.damper", "mechanics.coefficients",
-        "mechanics.aero", "mechanics.stability", "mechanics.span_wind", "mechanics.sector_wind",
-        "mechanics.directions",
+        "mechanics.aero", "mechanics.stability", "mechanics.span_moments", "mechanics.span_wind",
+        "mechanics.sector_wind", "mechanics.directions",
         "mechanics.direction_table", "mechanics.calibration",
         # after the onset: the nonlinear reduced model (eq. 10) and its limit-cycle branches
         "mechanics.nonlinear", "mechanics.harmonic_balance", "mechanics.hopf",

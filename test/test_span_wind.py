@@ -443,7 +443,7 @@ def test_folded_integrals_give_the_shifted_cubics_damping():
     """A piece's damping from the folded integrals (one product per Reynolds interval,
     then the cubic in delta) equals the cubic shifted by delta expanded in powers of r,
     sum_l w_l (D H)[q, l] with w_l = sum_i c_i C(i, l) delta^(i - l), written out here."""
-    from cable_gallop_ros.mechanics.span_wind import _by_interval, _folded
+    from cable_gallop_ros.mechanics.span_moments import by_interval, folded
 
     rng = np.random.default_rng(5)
     q, k, g, x, p = 2, 6, 17, 9, 40
@@ -452,7 +452,7 @@ def test_folded_integrals_give_the_shifted_cubics_damping():
     rows = rng.normal(size=(p, g))
     interval = rng.integers(0, k, p)
     delta = rng.uniform(-0.5, 0.5, p)
-    got = _by_interval(rows, interval, delta, _folded(coefficients, running), x)
+    got = by_interval(rows, interval, delta, folded(coefficients, running), x)
     change = np.einsum("pg,gqlx->pqlx", rows, running)
     expected = np.zeros((p, x))
     for piece in range(p):

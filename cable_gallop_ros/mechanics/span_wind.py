@@ -35,7 +35,6 @@ bit).
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -47,6 +46,7 @@ from .aero import AeroCoefficients, damping_matrix_from_values, wind_angles
 from .catenary import StaticConfiguration
 from .galerkin import GalerkinModel
 from .modes import ChebyshevGrid
+from .span_moments import MomentGrid, by_interval, constant_table, folded
 from .wind_profile import WindProfile
 
 NO_SET = -1  # owner index where no set holds a point
@@ -58,10 +58,6 @@ _FINE_POINTS = 1025  # samples of log10 Re along the span, where its crossings a
 _LEAST_SPEED = 1e-30  # m/s: V = 0 read as this in log10 V (the held calm coefficients)
 _SINGLE_KEPT = 16  # single-speed results kept per direction
 _KEPT_GRIDS = 64  # arrays of k_v(s), phi(s) kept per stay (the check points vary a little)
-_BINOMIAL = np.array([[math.comb(i, j) for j in range(4)] for i in range(4)], dtype=float)
-# (l, i, m): 1 where i = l + m (the power m of delta that c_i r^l carries)
-_SHIFTED = (np.arange(4)[None, :, None]
-            == np.arange(4)[:, None, None] + np.arange(4)[None, None, :]).astype(float)
 
 
 @dataclass(frozen=True)
@@ -125,7 +121,7 @@ class SpanWind:
         self.wind = wind
         self.grid = grid
         self._shapes = {k: np.asarray(v, dtype=float) for k, v in shapes.items()}
-        self._moment_grids: dict[int, _MomentGrid] = {}
+        self._moment_grids: dict[int, MomentGrid] = {}
         self._moment_psi: dict[tuple, np.ndarray] = {}
         # k_v(s) and phi(s) do not depend on the wind direction: kept per grid of s (the
         # fine, yaw and moment grids recur at every direction of a table)
@@ -192,14 +188,14 @@ class SpanWind:
             raise InputError(f"mode {exc.args[0]} has no shape in this stay's wind") from None
         return table @ ratio.T
 
-    def moment_grid(self, labels: Sequence[str]) -> _MomentGrid:
+    def moment_grid(self, labels: Sequence[str]) -> MomentGrid:
         """The Chebyshev grid of the running integrals for modes ``labels``: order 24 plus
         12 per half-wave of the highest mode (a product of two shapes has twice its
         half-waves), within [48, twice the collocation order]. On the shipped stay order 48
         and 64 give V_cr and window tops within 1e-13 m/s (32: 1e-11, 24: 3e-8)."""
         order = self._moment_order(labels)
         if order not in self._moment_grids:
-            self._moment_grids[order] = _MomentGrid.of_order(order)
+            self._moment_grids[order] = MomentGrid.of_order(order)
         return self._moment_grids[order]
 
     def _moment_order(self, labels: Sequence[str]) -> int:
@@ -223,35 +219,6 @@ class SpanWind:
                            reynolds_term=reynolds_term)
 
 
-@dataclass(frozen=True)
-class _MomentGrid:
-    """A Chebyshev-Lobatto grid on [0, 1] for running integrals of smooth functions:
-    ``cumulative @ f(nodes)`` is the integral from 0 to each node of the interpolating
-    polynomial of f (exact to rounding for degree <= order)."""
-
-    grid: ChebyshevGrid
-    cumulative: np.ndarray
-
-    @property
-    def nodes(self) -> np.ndarray:
-        return self.grid.nodes
-
-    @classmethod
-    def of_order(cls, order: int) -> _MomentGrid:
-        from numpy.polynomial import chebyshev
-
-        grid = ChebyshevGrid.of_order(order)
-        x = 2.0 * grid.nodes - 1.0
-        vandermonde = chebyshev.chebvander(x, order)
-        integrals = chebyshev.chebval(x, chebyshev.chebint(np.eye(order + 1), lbnd=-1.0))
-        cumulative = 0.5 * np.linalg.solve(vandermonde.T, integrals).T  # ds = dx / 2
-        return cls(grid, cumulative)
-
-    def interpolation(self, s: np.ndarray) -> np.ndarray:
-        """Rows evaluating a nodal function at points s, (p, nodes)."""
-        return self.grid.interpolation(s)
-
-
 class SpanDamping:
     """C_a / V of one Galerkin model at one wind direction, integrated along the span.
 
@@ -267,10 +234,11 @@ class SpanDamping:
     of rho(s) - rho(1/2) leaves integrals of smooth functions of s alone, whose running
     integrals are built once per direction (spectral integration on a Chebyshev grid).
     Each table interval's cubics are folded into the running integrals once per direction
-    (:func:`_folded`). A speed then costs the cuts (where log10 V + rho(s) crosses a table
-    break or a validity edge, and the yaw edges), and per piece one product of an
-    interpolation-row difference with its interval's folded integrals and a cubic in the
-    shift: exact to rounding, continuous in V, and cheap enough for a precompute.
+    (:func:`.span_moments.folded`). A speed then costs the cuts (where log10 V + rho(s)
+    crosses a table break or a validity edge, and the yaw edges), and per piece one
+    product of an interpolation-row difference with its interval's folded integrals and a
+    cubic in the shift (:func:`.span_moments.by_interval`, all pieces of all speeds of a
+    call at once): exact to rounding, continuous in V, and cheap enough for a precompute.
 
     Attributes:
         yaw_cuts: abscissas in (0, 1) where |beta(s)| reaches a yaw edge of some set.
@@ -293,6 +261,7 @@ class SpanDamping:
         self._shared: dict = {}
         self._single: dict[float, np.ndarray] = {}  # results at one speed, by V
         self._grid = span.moment_grid(galerkin.labels)
+        self._start_row, self._end_row = self._grid.interpolation(np.array([0.0, 1.0]))
         self.yaw_cuts = self._yaw_cuts()
         # which sets are valid by yaw on each piece between yaw cuts (constant there)
         edges = np.concatenate([[0.0], self.yaw_cuts, [1.0]])
@@ -302,6 +271,15 @@ class SpanDamping:
         # needs no running integrals, and its Reynolds edges cut nothing
         self._moments = [self._running_integrals(k) if self._yaw_valid[k].any() else None
                          for k in range(len(self.sets))]
+        # every set's tables in one list (a piece names its table by one index)
+        self._tables: list[np.ndarray] = []
+        self._table_offsets = []
+        for moments in self._moments:
+            self._table_offsets.append(len(self._tables))
+            if moments is not None:
+                self._tables += (list(moments["folded"]) if moments["pieces"] is not None
+                                 else [constant_table(moments["running"].reshape(
+                                     len(self._grid.nodes), -1))])
         self.constant = None
         if not any(c.has_reynolds or c.has_reynolds_box for c in self.sets):
             self.constant = self(np.array([1.0]))[0]
@@ -508,7 +486,7 @@ class SpanDamping:
         running = grid.cumulative @ integrand.reshape(len(s), -1)
         out["running"] = running.reshape((len(s),) + integrand.shape[1:3] + (n, n))
         if pieces is not None:
-            out["folded"] = _folded(pieces.coefficients,
+            out["folded"] = folded(pieces.coefficients,
                                     out["running"].reshape(len(s), -1, 4, n * n))
         out["targets"] = np.array(sorted(set(targets)))
         return out
@@ -638,26 +616,10 @@ class SpanDamping:
             return self._single[key].copy()
         return self._damping(speeds)
 
-    def _edge_rows(self, points: np.ndarray) -> np.ndarray:
-        """Interpolation rows of the moment grid at piece edges ``points``: the rows of
-        the edges every speed shares (0, 1 and the yaw cuts) are kept, not recomputed."""
-        fixed, rows = self._fixed_rows
-        at = np.minimum(np.searchsorted(fixed, points), len(fixed) - 1)
-        shared = fixed[at] == points
-        if not shared.any():
-            return self._grid.interpolation(points)
-        out = np.empty((len(points), rows.shape[1]))
-        out[shared] = rows[at[shared]]
-        out[~shared] = self._grid.interpolation(points[~shared])
-        return out
-
-    @functools.cached_property
-    def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        fixed = np.unique(np.concatenate([[0.0, 1.0], self.yaw_cuts]))
-        return fixed, self._grid.interpolation(fixed)
-
     def _damping(self, speeds: np.ndarray) -> np.ndarray:
         n = self.galerkin.size
+        if not len(speeds):
+            return np.zeros((0, n, n))
         edges = self.piece_edges(speeds)
         wide = edges[:, 1:] > edges[:, :-1]  # the pieces (padding has no width)
         low, high = edges[:, :-1][wide], edges[:, 1:][wide]
@@ -669,72 +631,43 @@ class SpanDamping:
             bad = speeds[row[np.flatnonzero(owner == NO_SET)[0]]]
             raise InputError(f"no coefficient set holds part of the span at V = {bad:g} m/s "
                              "(outside the assessed speeds)")
-        grid = self._grid
         # H(high) - H(low) as one product: the difference of the interpolation rows
-        # (65 columns) is far cheaper than that of the integrals (hundreds). A row's
-        # pieces are consecutive, so each distinct edge is interpolated once.
-        points = np.concatenate([np.ones((len(speeds), 1), dtype=bool), wide], axis=1)
-        at_edges = self._edge_rows(edges[points])
-        follows = np.concatenate([np.zeros((len(speeds), 1), dtype=bool), wide],
-                                 axis=1)[points][1:]  # the edge ends a piece of its row
-        differences = (at_edges[1:] - at_edges[:-1])[follows]
-        out = np.zeros((len(speeds), n * n))
+        # (49 columns) is far cheaper than that of the integrals (hundreds). A speed's
+        # pieces are consecutive, each starting where the one before ends (the first at
+        # s = 0, the last ending at s = 1), so only the cuts are interpolated.
+        starts = np.concatenate([[0], np.cumsum(wide.sum(axis=1))[:-1]])  # first pieces
+        ends = np.append(starts[1:], len(high)) - 1  # last pieces
+        at_high = np.empty((len(high), len(self._end_row)))
+        at_high[ends] = self._end_row
+        if len(high) > len(ends):
+            cut = np.ones(len(high), dtype=bool)
+            cut[ends] = False
+            cut = np.flatnonzero(cut)
+            at_high[cut] = self._grid.interpolation(high[cut])
+        differences = at_high.copy()
+        differences[1:] -= at_high[:-1]
+        differences[starts] = at_high[starts] - self._start_row
+        # each piece's table (its set's, and its Reynolds interval's) and shift delta
+        table = np.empty(len(owner), dtype=np.int64)
+        delta = np.zeros(len(owner))
         for index, moments in enumerate(self._moments):
-            mine = np.flatnonzero(owner == index) if moments is not None else ()
-            if not len(mine):
+            mine = owner == index if moments is not None else None
+            if mine is None or not mine.any():
                 continue
-            rows = differences if len(mine) == len(owner) else differences[mine]
+            first = self._table_offsets[index]
             pieces = moments["pieces"]
             if pieces is None:
-                contribution = rows @ moments["running"].reshape(len(grid.nodes), -1)
-            else:
-                log_speed = log_speeds[row[mine]]
-                y = log_speed + rho[index][mine]
-                k = _clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
-                          len(pieces.breaks) - 2)
-                delta = log_speed + moments["rho0"] - pieces.breaks[k]
-                contribution = _by_interval(rows, k, delta, moments["folded"], n * n)
-            mine_rows = row[mine]
-            starts = np.flatnonzero(np.concatenate(  # rows are sorted
-                ([True], mine_rows[1:] != mine_rows[:-1])))
-            out[mine_rows[starts]] += np.add.reduceat(contribution, starts, axis=0)
+                table[mine] = first
+                continue
+            log_speed = log_speeds[row[mine]]
+            y = log_speed + rho[index][mine]
+            k = _clip(np.searchsorted(pieces.breaks, y, side="right") - 1, 0,
+                      len(pieces.breaks) - 2)
+            table[mine] = first + k
+            delta[mine] = log_speed + moments["rho0"] - pieces.breaks[k]
+        contribution = by_interval(differences, table, delta, self._tables, n * n)
+        out = np.add.reduceat(contribution, starts, axis=0)
         return self.galerkin.aero_scale * out.reshape(len(speeds), n, n)
-
-
-def _folded(coefficients: np.ndarray, running: np.ndarray) -> np.ndarray:
-    """The running integrals H (g, q, l, x) of the powers (rho - rho(1/2))^l folded with
-    each Reynolds interval's cubics (coefficients (q, k, 4), ascending in y - break_k):
-    S_k[g, m, x] = sum_(q, l) c_q,k,(l+m) C(l+m, l) H[g, q, l, x], shape (k, g, 4 x).
-
-    Why: on interval k a piece's cubic in y = log10 V + rho is sum_i c_i (delta + r)^i,
-    r = rho - rho(1/2) and delta = log10 V + rho(1/2) - break_k; its weight of r^l is
-    sum_m c_(l+m) C(l+m, l) delta^m. So the piece's damping is sum_m delta^m times the
-    change of S_k over it: one product with 4 columns per matrix entry instead of one per
-    (q, l), and no weights per piece."""
-    terms = (_SHIFTED[None, None] * _BINOMIAL.T[None, None, :, :, None]
-             * coefficients[:, :, None, :, None])  # (q, k, l, i, m): i = l + m only
-    weights = terms.sum(axis=3).transpose(1, 3, 0, 2)  # (k, m, q, l)
-    k, g = weights.shape[0], running.shape[0]
-    folded = weights.reshape(4 * k, -1) @ running.transpose(1, 2, 0, 3).reshape(
-        weights.shape[2] * 4, -1)  # (k m, g x)
-    return folded.reshape(k, 4, g, -1).transpose(0, 2, 1, 3).reshape(k, g, -1)
-
-
-def _by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
-                 folded: np.ndarray, entries: int) -> np.ndarray:
-    """The damping of each piece (p, entries) from its interpolation-row difference
-    ``rows`` (p, g), its Reynolds interval and its shift delta: the pieces of one interval
-    take one product with the interval's folded integrals (:func:`_folded`), then the
-    cubic in delta."""
-    block = np.empty((len(rows), 4, entries))
-    order = np.argsort(interval, kind="stable")
-    ordered = interval[order]
-    starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
-    for a, b in zip(starts, np.append(starts[1:], len(order))):
-        take = order[a:b]
-        block[take] = (rows[take] @ folded[ordered[a]]).reshape(b - a, 4, entries)
-    d = delta[:, None]
-    return ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
 
 
 def _clip(values: np.ndarray, low, high) -> np.ndarray:

@@ -177,6 +177,7 @@ class StabilityProblem:
         else:
             self._damping1 = speed_factor * mass_inv @ model.aero_damping(damping_matrix, beta)
         self._crossing_pencil = None
+        self._edge_matrices: dict[float, np.ndarray] = {}  # S at window edges, batched
         if not callable(damping_matrix):
             self._refine_batched = False
 
@@ -223,10 +224,13 @@ class StabilityProblem:
         if sampled is None:
             sampled = self._ladder_samples(low, high, SPEED_LADDER_RATIO)
         samples, unstable, guesses = sampled
-        edges_found = [
-            self._refine_crossing(samples[k], samples[k + 1], guesses[k])
-            for k in range(len(samples) - 1) if unstable[k] != unstable[k + 1]
-        ]
+        changes = [k for k in range(len(samples) - 1) if unstable[k] != unstable[k + 1]]
+        if self._refine_batched:
+            edges_found = self._refine_in_batches(
+                [(float(samples[k]), float(samples[k + 1])) for k in changes])
+        else:
+            edges_found = [self._refine_crossing(samples[k], samples[k + 1], guesses[k])
+                           for k in changes]
         starts_unstable = bool(unstable[0])
         bounds = ([low] if starts_unstable else []) + edges_found + (
             [math.inf] if unstable[-1] else [])
@@ -244,7 +248,11 @@ class StabilityProblem:
         quarter of the cost of the eigenvalues); the few speeds where that test is too
         close to call are decided by the eigenvalues.
         """
-        matrices = self.state_matrices(speeds)
+        return self._unstable_at(self.state_matrices(speeds))
+
+    @staticmethod
+    def _unstable_at(matrices: np.ndarray) -> np.ndarray:
+        """:meth:`unstable` of state matrices ``matrices`` (k, 2n, 2n)."""
         unstable, certain = routh_hurwitz_unstable(matrices)
         if not certain.all():
             unstable[~certain] = np.linalg.eigvals(matrices[~certain]).real.max(-1) > 0.0
@@ -255,14 +263,15 @@ class StabilityProblem:
         start = low if low > 0.0 else min(LADDER_START, 0.5 * high)
         count = int(np.ceil(np.log(high / start) / np.log(ratio))) + 1
         samples = np.minimum(start * ratio ** np.arange(count), high)
-        unstable = self.unstable(samples)
+        matrices = self.state_matrices(samples)
+        unstable = self._unstable_at(matrices)
         # A guard: the samples on both sides of every sign change (the brackets that
         # Brent's method refines on the eigenvalues) are checked on the eigenvalues; on
         # any disagreement the whole ladder is.
         ends = np.flatnonzero(unstable[:-1] != unstable[1:])
         ends = np.union1d(ends, ends + 1)
-        if len(ends) and np.any((self.growth_rate(samples[ends]) > 0.0) != unstable[ends]):
-            unstable = self.growth_rate(samples) > 0.0
+        if len(ends) and np.any((_growth(matrices[ends]) > 0.0) != unstable[ends]):
+            unstable = _growth(matrices) > 0.0
         return samples, unstable, [None] * len(samples)
 
     def _affine_samples(self, low: float, high: float):
@@ -338,8 +347,6 @@ class StabilityProblem:
         tight bracket around a known candidate is tried first (fewer evaluations)."""
         from scipy.optimize import brentq  # on use: loading a model needs no scipy
 
-        if guess is None and self._refine_batched:
-            return self._refine_in_batches(low, high)
         if guess is not None:
             width = _TIGHT_BRACKET * guess + SPEED_TOLERANCE
             a, b = max(low, guess - width), min(high, guess + width)
@@ -347,37 +354,57 @@ class StabilityProblem:
                 low, high = a, b
         return brentq(self._largest_real, low, high, xtol=SPEED_TOLERANCE)
 
-    def _refine_in_batches(self, low: float, high: float) -> float:
-        """A window edge in [low, high] (a sign change of g) in two batched calls: g on
-        17 Chebyshev points of the bracket, the root of their interpolant in the
-        sub-bracket that changes sign, then g on both sides of it at SPEED_TOLERANCE / 2;
-        if those do not straddle it (g not smooth enough there), Brent's method on the
-        sub-bracket. Within SPEED_TOLERANCE of the edge either way."""
+    def _refine_in_batches(self, brackets: list[tuple[float, float]]) -> list[float]:
+        """Window edges in brackets [low, high] (each a sign change of g), all brackets
+        of a search together in two batched calls: g on 17 Chebyshev points of every
+        bracket, the root of each interpolant in its sub-bracket that changes sign, then
+        g on both sides of every such root at SPEED_TOLERANCE / 2 (the state matrix at
+        the root is kept for :meth:`describe`); where those do not straddle it (g not
+        smooth enough there), Brent's method on the sub-bracket. Within SPEED_TOLERANCE
+        of the edge either way."""
         from numpy.polynomial import chebyshev
         from scipy.optimize import brentq
 
+        if not brackets:
+            return []
         x = np.cos(np.pi * np.arange(_BATCH_POINTS)[::-1] / (_BATCH_POINTS - 1))
-        speeds = low + 0.5 * (high - low) * (1.0 + x)
-        speeds[[0, -1]] = low, high
-        g = self.growth_rate(speeds)
-        k = int(np.flatnonzero((g[:-1] > 0.0) != (g[1:] > 0.0))[0])
-        a, b = float(speeds[k]), float(speeds[k + 1])
-        roots = chebyshev.chebroots(chebyshev.chebfit(x, g, _BATCH_POINTS - 1))
-        candidates = [low + 0.5 * (high - low) * (1.0 + r.real) for r in roots
-                      if abs(r.imag) < 1e-9]
-        inside = [v for v in candidates if a <= v <= b]
-        if inside:
-            guess = inside[0]
-            ends = np.array([guess - 0.5 * SPEED_TOLERANCE, guess + 0.5 * SPEED_TOLERANCE])
-            g_ends = self.growth_rate(ends)
-            if (g_ends[0] > 0.0) != (g_ends[1] > 0.0):
-                return float(guess)
-        return brentq(self._largest_real, a, b, xtol=SPEED_TOLERANCE)
+        low, high = (np.array(ends) for ends in zip(*brackets))
+        speeds = low[:, None] + 0.5 * (high - low)[:, None] * (1.0 + x)
+        speeds[:, 0], speeds[:, -1] = low, high
+        g = self.growth_rate(speeds.ravel()).reshape(speeds.shape)
+        found: list[float | None] = []
+        narrowed = []
+        for i in range(len(brackets)):
+            k = int(np.flatnonzero((g[i, :-1] > 0.0) != (g[i, 1:] > 0.0))[0])
+            narrowed.append((float(speeds[i, k]), float(speeds[i, k + 1])))
+            roots = chebyshev.chebroots(chebyshev.chebfit(x, g[i], _BATCH_POINTS - 1))
+            inside = [v for v in (low[i] + 0.5 * (high[i] - low[i]) * (1.0 + r.real)
+                                  for r in roots if abs(r.imag) < 1e-9)
+                      if narrowed[i][0] <= v <= narrowed[i][1]]
+            found.append(float(inside[0]) if inside else None)
+        guessed = [i for i, v in enumerate(found) if v is not None]
+        if guessed:
+            guess = np.array([found[i] for i in guessed])
+            matrices = self.state_matrices(np.concatenate(
+                [guess - 0.5 * SPEED_TOLERANCE, guess + 0.5 * SPEED_TOLERANCE, guess]))
+            g_ends = np.linalg.eigvals(matrices[:2 * len(guess)]).real.max(axis=-1)
+            straddles = (g_ends[:len(guess)] > 0.0) != (g_ends[len(guess):] > 0.0)
+            for i, ok, matrix in zip(guessed, straddles, matrices[2 * len(guess):]):
+                if ok:
+                    self._edge_matrices[found[i]] = matrix
+                else:
+                    found[i] = None
+        return [v if v is not None else
+                brentq(self._largest_real, *narrowed[i], xtol=SPEED_TOLERANCE)
+                for i, v in enumerate(found)]
 
     def describe(self, speed: float, at_range_start: bool = False,
                  at_set_boundary: bool = False) -> CriticalPoint:
         """The critical eigenvalue and mode at ``speed`` [m/s] (an onset)."""
-        values, vectors = np.linalg.eig(self.state_matrices(speed)[0])
+        matrix = self._edge_matrices.get(speed)
+        if matrix is None:
+            matrix = self.state_matrices(speed)[0]
+        values, vectors = np.linalg.eig(matrix)
         candidates = np.flatnonzero(values.imag >= 0.0)
         pick = candidates[np.argmax(values.real[candidates])]
         q = vectors[: self.model.size, pick]
@@ -395,6 +422,11 @@ class StabilityProblem:
             at_range_start=at_range_start,
             at_set_boundary=at_set_boundary,
         )
+
+
+def _growth(matrices: np.ndarray) -> np.ndarray:
+    """Largest real part of the eigenvalues of each state matrix (k, 2n, 2n)."""
+    return np.linalg.eigvals(matrices).real.max(axis=-1)
 
 
 def characteristic_polynomials(matrices: np.ndarray) -> np.ndarray:
