@@ -87,24 +87,21 @@ def by_interval(rows: np.ndarray, interval: np.ndarray, delta: np.ndarray,
     :func:`constant_table`), then the cubic in delta.
 
     The pieces are put in table order once, so each table's product reads and writes
-    contiguous rows (many speeds: a ladder has thousands of pieces in a dozen tables)."""
+    contiguous columns (many speeds: a ladder has thousands of pieces in a dozen tables),
+    and the products are kept transposed, (4 entries, p), so that the cubic runs over
+    contiguous rows."""
     count = len(rows)
     if not count:
         return np.zeros((0, entries))
-    if np.all(interval == interval[0]):  # one table: no reordering
-        block = (rows @ tables[int(interval[0])]).reshape(count, 4, entries)
-        d = delta[:, None]
-        return ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
     order = np.argsort(interval, kind="stable")
     ordered = interval[order]
     starts = np.flatnonzero(np.concatenate(([True], ordered[1:] != ordered[:-1])))
-    taken = rows[order]
-    block = np.empty((count, 4, entries))
-    flat = block.reshape(count, 4 * entries)
+    taken = rows[order].T  # (g, p)
+    block = np.empty((4 * entries, count))
     for a, b in zip(starts, np.append(starts[1:], count)):
-        np.matmul(taken[a:b], tables[ordered[a]], out=flat[a:b])
-    d = delta[order][:, None]
-    value = ((block[:, 3] * d + block[:, 2]) * d + block[:, 1]) * d + block[:, 0]
-    out = np.empty_like(value)
-    out[order] = value
+        np.matmul(tables[ordered[a]].T, taken[:, a:b], out=block[:, a:b])
+    d, x = delta[order], entries
+    value = ((block[3 * x:] * d + block[2 * x:3 * x]) * d + block[x:2 * x]) * d + block[:x]
+    out = np.empty((count, entries))
+    out[order] = value.T
     return out

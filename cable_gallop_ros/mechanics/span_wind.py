@@ -376,17 +376,13 @@ class SpanDamping:
         point has a deciding set."""
         points = self.check_points()
         _, beta = self.span.wind_angles_at(self.theta, points)
-        per = [self._reynolds_per_unit(k, points, beta) for k in range(len(self.sets))]
-        boxes = [self._speed_box(k, per[k]) for k in range(len(self.sets))]
-        ranges = [(0.0, math.inf)]
-        for p in range(len(points)):
-            here = [(float(boxes[k][0][p]), float(boxes[k][1][p]))
-                    for k, c in enumerate(self.sets)
-                    if bool(c.is_valid(beta[p])) and boxes[k][0][p] <= boxes[k][1][p]]
-            ranges = _intersect(ranges, _union(here))
-            if not ranges:
-                break
-        return ranges
+        lows, highs = [], []
+        for k, c in enumerate(self.sets):
+            low, high = self._speed_box(k, self._reynolds_per_unit(k, points, beta))
+            holds = c.is_valid(beta) & (low <= high)
+            lows.append(np.where(holds, low, math.inf))
+            highs.append(np.where(holds, high, -math.inf))
+        return _covered(np.array(lows), np.array(highs))
 
     def reference_boxes(self) -> tuple[tuple[int, ...], list[tuple[float, float]], list[float]]:
         """At mid-span: the sets valid by yaw (priority order), their speed boxes [m/s]
@@ -699,24 +695,21 @@ def _root(function, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return b
 
 
-def _union(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """Closed intervals merged where they overlap or touch, increasing."""
-    merged: list[list[float]] = []
-    for low, high in sorted(intervals):
-        if merged and low <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], high)
-        else:
-            merged.append([low, high])
-    return [(a, b) for a, b in merged]
-
-
-def _intersect(first: list[tuple[float, float]], second: list[tuple[float, float]]
-               ) -> list[tuple[float, float]]:
-    """Intersection of two increasing lists of closed intervals."""
-    out = []
-    for a_low, a_high in first:
-        for b_low, b_high in second:
-            low, high = max(a_low, b_low), min(a_high, b_high)
-            if low <= high:
-                out.append((low, high))
-    return out
+def _covered(low: np.ndarray, high: np.ndarray) -> list[tuple[float, float]]:
+    """The closed intervals (increasing, apart) of the values V at which every column of
+    ``low`` and ``high`` (sets, points) has a row with low <= V <= high (an empty box has
+    low > high). Their ends are box ends, and between two consecutive box ends whether a
+    value is covered does not change, so the ends and one value between each two decide."""
+    boxes = low <= high
+    ends = np.unique(np.concatenate([low[boxes], high[boxes]]))
+    if not len(ends):
+        return []
+    between = np.where(np.isinf(ends[1:]), ends[:-1] + 1.0, 0.5 * (ends[:-1] + ends[1:]))
+    values = np.empty(2 * len(ends) - 1)
+    values[0::2], values[1::2] = ends, between
+    covered = ((low[None] <= values[:, None, None]) & (values[:, None, None] <= high[None])
+               ).any(axis=1).all(axis=1)
+    # a run of covered values starts and ends at box ends (the boxes are closed)
+    change = np.diff(np.concatenate([[False], covered, [False]]).astype(np.int8))
+    return [(float(values[a]), float(values[b - 1]))
+            for a, b in zip(np.flatnonzero(change == 1), np.flatnonzero(change == -1))]

@@ -224,7 +224,7 @@ class StabilityProblem:
         if sampled is None:
             sampled = self._ladder_samples(low, high, SPEED_LADDER_RATIO)
         samples, unstable, guesses = sampled
-        changes = [k for k in range(len(samples) - 1) if unstable[k] != unstable[k + 1]]
+        changes = np.flatnonzero(unstable[:-1] != unstable[1:])
         if self._refine_batched:
             edges_found = self._refine_in_batches(
                 [(float(samples[k]), float(samples[k + 1])) for k in changes])
