@@ -640,8 +640,8 @@ class SpanDamping:
             cut[ends] = False
             cut = np.flatnonzero(cut)
             at_high[cut] = self._grid.interpolation(high[cut])
-        differences = at_high.copy()
-        differences[1:] -= at_high[:-1]
+        differences = np.empty_like(at_high)
+        np.subtract(at_high[1:], at_high[:-1], out=differences[1:])
         differences[starts] = at_high[starts] - self._start_row
         # each piece's table (its set's, and its Reynolds interval's) and shift delta
         table = np.empty(len(owner), dtype=np.int64)
