@@ -239,6 +239,18 @@ VIBRATION_PRESETS["load_cell"] = dataclasses.replace(
     note="the calm record with a load cell at the lower anchorage (1 Hz, 0.2 % noise): its "
          "force beside the vibration-method tension")
 
+# The calm record at a real accelerometer's rate: the same stay, wind and sensor at 100 Hz
+# (integrated at 0.1 s steps and sampled 10 times within each, see vibration.simulate); its
+# extra noise is the 100 Hz sensor's own (noise density x sqrt(50 Hz)). Not bundled: 3 h
+# are 1.08 M Imu messages, about 42 MB (20 minutes: 4.7 MB, written by a test).
+VIBRATION_PRESETS["calm_100hz"] = dataclasses.replace(
+    VIBRATION_PRESETS["calm"],
+    sensor=dataclasses.replace(VIBRATION_PRESETS["calm"].sensor, rate=100.0),
+    note="the calm record seen by a 100 Hz accelerometer (the node decimates it to its "
+         "output rate, 2 Hz by default)")
+#: Presets whose bags are too large to ship in bags/ (written on demand or in tests).
+UNBUNDLED_PRESETS = frozenset({"calm_100hz"})
+
 
 def load_cell_forces(recipe: VibrationRecipe, times: np.ndarray) -> np.ndarray:
     """The readings [N] of the recipe's load cell at ``times`` [s from the start]: the

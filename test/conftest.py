@@ -52,6 +52,7 @@ SLOW_FILES = LIVE_ROS_FILES | PARTLY_LIVE_FILES | frozenset({
     # model files, simulated stays, a cache rebuilt per test, two years of measured wind)
     "test_levels.py", "test_model_cache.py", "test_properties_model.py",
     "test_vibration_gaps.py", "test_vibration_sim.py", "test_limit_cycle_amplitude.py",
+    "test_vibration_rates.py",
 })
 #: Files whose tests share nothing worth keeping at module scope, so pytest-xdist may spread
 #: them over its workers; every other file's tests run on one worker (its module fixtures
@@ -60,7 +61,8 @@ SPREAD_FILES = frozenset({"test_docs_commands.py"})
 #: Files that share session fixtures worth building once (the nonlinear models of the seed
 #: stay; the simulated calm record): one xdist group for each.
 SHARED_GROUPS = {"test_nonlinear.py": "nonlinear", "test_postcritical.py": "nonlinear",
-                 "test_vibration_bags.py": "calm_record", "test_archive_health.py": "calm_record"}
+                 "test_vibration_bags.py": "calm_record", "test_archive_health.py": "calm_record",
+                 "test_vibration_rates.py": "calm_record"}
 _here = Path(__file__).resolve().parent
 assert all((_here / name).is_file() for name in SLOW_FILES | SPREAD_FILES)
 assert not PARTLY_LIVE_FILES & LIVE_ROS_FILES

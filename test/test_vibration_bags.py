@@ -11,6 +11,7 @@ from mcap.reader import make_reader
 from cable_gallop_ros.bag.encoding import IMU_TYPE, WRENCH_TYPE
 from cable_gallop_ros.vibration_bags import (
     METADATA_NAME,
+    UNBUNDLED_PRESETS,
     VIBRATION_PRESETS,
     read_vibration_bag,
 )
@@ -18,7 +19,13 @@ from cable_gallop_ros.vibration_bags import (
 BAGS = Path(__file__).resolve().parent.parent / "bags"
 
 
-@pytest.mark.parametrize("name", sorted(VIBRATION_PRESETS))
+def test_every_preset_but_the_large_ones_is_bundled():
+    bundled = {p.name.removeprefix("vibration_").removesuffix(".mcap")
+               for p in BAGS.glob("vibration_*.mcap")}
+    assert bundled == set(VIBRATION_PRESETS) - UNBUNDLED_PRESETS
+
+
+@pytest.mark.parametrize("name", sorted(VIBRATION_PRESETS.keys() - UNBUNDLED_PRESETS))
 def test_bag_is_small_valid_and_carries_its_recipe(name):
     path = BAGS / f"vibration_{name}.mcap"
     recipe = VIBRATION_PRESETS[name]

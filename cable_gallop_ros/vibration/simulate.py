@@ -325,8 +325,12 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
     cfg = stay.config
     if not cfg.aero_sets:
         raise InputError(f"cable {cfg.name} names no aerodynamic data")
+    # A sensor slower than the largest step is sampled every `sub` steps; a faster one
+    # (real accelerometers: 50-200 Hz) `per_step` times within each step, from the step's
+    # cubic Hermite interpolation (see _dense_samples): its rate does not shrink the step.
+    per_step = _samples_per_step(sensor.rate, wind.rate, settings.max_step)
     sub = max(1, math.ceil((1.0 / sensor.rate) / settings.max_step - 1e-9))
-    h = 1.0 / (sensor.rate * sub)
+    h = per_step / sensor.rate if per_step > 1 else 1.0 / (sensor.rate * sub)
     half = 0.5 * h
     wind_every = (1.0 / wind.rate) / half
     if abs(wind_every - round(wind_every)) > 1e-6:
@@ -408,7 +412,12 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
         q = np.array(settings.initial_state[0], dtype=float)
         q_dot = np.array(settings.initial_state[1], dtype=float)
 
-    n_samples = (n_steps - n_spin) // sub + 1
+    n_samples = ((n_steps - n_spin) * per_step if per_step > 1
+                 else (n_steps - n_spin) // sub + 1)
+    if per_step > 1:
+        n_samples += 1  # the record's last point
+        dense = _dense_weights(per_step)
+        pending = None  # (q, q_dot, acceleration, mean speed) at the last step's start
     sample_times = np.arange(n_samples) / sensor.rate
     acc_v = np.empty(n_samples)
     acc_w = np.empty(n_samples)
@@ -453,7 +462,19 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
             i0, i1, i2 = 2 * k, 2 * k + 1, 2 * k + 2
             aero = cfg.aero_sets[deciding[i1]]  # the mean wind's set over the whole step
             a1 = acceleration(q, q_dot, speed[i0], n_loc[i0], mean_load[i0], aero)
-            if step + k >= n_spin and (step + k - n_spin) % sub == 0:
+            if per_step > 1 and step + k >= n_spin:
+                now = (q, q_dot, a1, mean[i0])
+                if pending is not None:  # the step just integrated, sampled within
+                    at = slice((step + k - 1 - n_spin) * per_step,
+                               (step + k - n_spin) * per_step)
+                    _dense_samples(dense, h, pending, now, at, sensor_v, sensor_w,
+                                   acc_v, acc_w, mean_out, q_out, qd_out)
+                pending = now
+                if step + k == n_steps:  # the record's last point
+                    _dense_samples(dense[:1], h, now, now, slice(n_samples - 1, n_samples),
+                                   sensor_v, sensor_w, acc_v, acc_w, mean_out, q_out,
+                                   qd_out)
+            elif per_step == 1 and step + k >= n_spin and (step + k - n_spin) % sub == 0:
                 idx = (step + k - n_spin) // sub
                 acc_v[idx] = sensor_v @ a1
                 acc_w[idx] = sensor_w @ a1
@@ -482,5 +503,51 @@ def simulate(stay: StayModel, wind: WindRecipe, sensor: AccelerometerSpec,
         readings=readings, q=q_out, q_dot=qd_out, wind_times=np.array(wind_t),
         wind_speed=np.array(wind_v), wind_direction=np.array(wind_d), mean_speed=mean_out,
         step=h, info={"force_nodes": len(s_nodes), "substeps": sub,
-                      "spin_up_steps": n_spin, "steps": n_steps_total},
+                      "spin_up_steps": n_spin, "steps": n_steps_total,
+                      "samples_per_step": per_step},
     )
+
+
+def _samples_per_step(rate: float, wind_rate: float, max_step: float) -> int:
+    """Sensor samples per integration step: 1 for a sensor period of at least the largest
+    step ``max_step`` [s], else the largest k with k / rate <= max_step for which the
+    anemometer period 1/``wind_rate`` [s] is a whole number of half steps (so the wind is
+    sampled where the integration evaluates it)."""
+    if 1.0 / rate >= max_step - 1e-12:
+        return 1
+    for k in range(max(1, math.floor(max_step * rate + 1e-9)), 0, -1):
+        halves = 2.0 * rate / (wind_rate * k)
+        if abs(halves - round(halves)) <= 1e-9:
+            return k
+    return 1  # no k fits: the step is the sensor period (the half-step check decides)
+
+
+def _dense_weights(per_step: int) -> np.ndarray:
+    """Cubic Hermite weights at theta = j / per_step (j = 0 .. per_step - 1) of a step:
+    rows (h00, h10, h01, h11) for a value and (h00', h10', h01', h11') for its derivative
+    (per unit theta), shape (per_step, 2, 4)."""
+    t = np.arange(per_step) / per_step
+    value = np.stack([2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2,
+                      t**3 - t**2], axis=-1)
+    slope = np.stack([6 * t**2 - 6 * t, 3 * t**2 - 4 * t + 1, -6 * t**2 + 6 * t,
+                      3 * t**2 - 2 * t], axis=-1)
+    return np.stack([value, slope], axis=1)
+
+
+def _dense_samples(weights, h, start, end, at, sensor_v, sensor_w, acc_v, acc_w, mean_out,
+                   q_out, qd_out) -> None:
+    """The samples within one step of length ``h`` [s] from its ends ``start``, ``end``
+    = (q, q_dot, acceleration, mean speed): q from the Hermite cubic on (q, q_dot), q_dot
+    from the one on (q_dot, acceleration) and the acceleration as that cubic's derivative
+    (exact at the ends, third order in h between them); the mean speed linear."""
+    (q0, v0, a0, m0), (q1, v1, a1, m1) = start, end
+    value, slope = weights[:, 0], weights[:, 1]
+    velocity_ends = np.stack([v0, h * a0, v1, h * a1])  # (4, n)
+    acc = slope @ velocity_ends / h  # (k, n)
+    acc_v[at] = acc @ sensor_v
+    acc_w[at] = acc @ sensor_w
+    theta = np.arange(len(weights)) / max(len(weights), 1)
+    mean_out[at] = m0 + (m1 - m0) * theta
+    if q_out is not None:
+        q_out[:, at] = (value @ np.stack([q0, h * v0, q1, h * v1])).T
+        qd_out[:, at] = (value @ velocity_ends).T
