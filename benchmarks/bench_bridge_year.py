@@ -46,7 +46,7 @@ def duration(seconds: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hours", type=float, default=3.0, help="length of the stay-bag [h]")
-    parser.add_argument("--copies", type=int, default=4, help="bags identified per run")
+    parser.add_argument("--copies", type=int, default=8, help="bags identified per run")
     parser.add_argument("--stays", type=int, default=272, help="stays of the bridge")
     parser.add_argument("--workers", default="1,2,16,64,256", help="worker counts to project")
     args = parser.parse_args()

@@ -522,18 +522,22 @@ def _stream(monitor: StayHealthMonitor, stamps: np.ndarray, readings: np.ndarray
         (ts, vs), (td, vd) = bag.scalars[wind_topics[0]], bag.scalars[wind_topics[1]]
         wind = wind_pairs(ts, vs, td, vd)
     results = []
-    j = 0
-    values = readings.T.tolist()
-    total = len(values)
-    for k, (t_ns, (ax, ay, az)) in enumerate(zip(stamps.tolist(), values)):
-        while j < len(wind) and wind[j][0] <= t_ns:
+    values = readings.T
+    total = len(stamps)
+    # The samples between two wind samples go in one block (monitor.cut_block: the same
+    # windows as sample by sample); each wind sample before the first sample after it.
+    wind_ns = np.array([w[0] for w in wind], dtype=np.int64)
+    edges = np.searchsorted(stamps, wind_ns, side="left")  # first sample at or after
+    start, done = 0, 0
+    for j, edge in enumerate([*edges.tolist(), total]):
+        for job in monitor.cut_block(stamps[start:edge], values[start:edge]):
+            results.append(monitor.analyse(job))
+        start = max(start, edge)
+        if j < len(wind) and edge < total:  # as sample by sample: none after the last
             monitor.on_wind(*wind[j])
-            j += 1
-        result = monitor.on_sample(t_ns, ax, ay, az)
-        if result is not None:
-            results.append(result)
-        if progress is not None and (k % 20000 == 0 or k == total - 1):
-            progress(k + 1, total)
+        if progress is not None and total and (start - done >= 20000 or start == total):
+            done = start
+            progress(start, total)
     return results
 
 

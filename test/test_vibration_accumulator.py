@@ -91,3 +91,58 @@ def test_too_many_missing_bins_reject_the_window():
     keep = ~((t >= T0 + 10 * NS) & (t < T0 + 12 * NS))  # 2 s: 4 of 60 bins empty
     assert acc.add_batch(t[keep], xyz[keep]) == []
     assert acc.stats.windows_rejected["too_many_missing"] == 1
+
+
+def _one_by_one(acc, t, xyz):
+    out = []
+    for k, (stamp, (x, y, z)) in enumerate(zip(t.tolist(), xyz.tolist())):
+        window = acc.add(stamp, x, y, z)
+        if window is not None:
+            out.append((k, window))
+    return out
+
+
+def _same(a, b):
+    """Two accumulators' windows and state, bit for bit."""
+    (wa, sa), (wb, sb) = a, b
+    assert [k for k, _ in wa] == [k for k, _ in wb]
+    for (_, x), (_, y) in zip(wa, wb):
+        assert (x.start_ns, x.rate, x.missing, x.input_rate) == (
+            y.start_ns, y.rate, y.missing, y.input_rate)
+        assert x.samples.tobytes() == y.samples.tobytes()
+        assert (x.valid is None) == (y.valid is None)
+        if x.valid is not None:
+            assert (x.valid == y.valid).all()
+    assert sa.stats == sb.stats
+    assert (sa._sx, sa._sy, sa._sz, sa._n, sa._bin, sa._filled) == (
+        sb._sx, sb._sy, sb._sz, sb._n, sb._bin, sb._filled)
+
+
+@pytest.mark.parametrize("case", ["regular", "jitter", "bad samples and gaps"])
+def test_blocks_give_what_samples_one_by_one_give(case):
+    """add_block on blocks of random sizes (the plain ones binned as arrays, the others
+    sample by sample) against add() one sample at a time: the same windows at the same
+    samples, the same ring, sums and counters, bit for bit."""
+    rng = np.random.default_rng(11)
+    s = AccumulatorSettings(rate=100.0, output_rate=2.0, window=60.0, step=20.0, max_gap=5.0)
+    t, xyz = _stream(400.0)
+    xyz = xyz + rng.normal(0.0, 0.3, xyz.shape)  # sums that round differently by order
+    if case == "jitter":
+        t = t + rng.integers(-2_000_000, 2_000_000, len(t))
+    if case == "bad samples and gaps":
+        xyz[rng.choice(len(t), 40, replace=False), 1] = np.nan
+        xyz[rng.choice(len(t), 10, replace=False), 2] = 1e9
+        keep = np.ones(len(t), bool)
+        keep[12_000:12_300] = False  # 3 s: a gap within the window
+        keep[25_000:27_000] = False  # 20 s: a restart
+        t[5000] = t[4999]  # a duplicate
+        t, xyz = t[keep], xyz[keep]
+    single = SensorAccumulator(s)
+    expected = _one_by_one(single, t, xyz)
+    blocked, found, start = SensorAccumulator(s), [], 0
+    while start < len(t):
+        stop = min(len(t), start + int(rng.integers(1, 400)))
+        found += [(start + k, w) for k, w in blocked.add_block(t[start:stop], xyz[start:stop])]
+        start = stop
+    assert len(expected) >= 10
+    _same((expected, single), (found, blocked))

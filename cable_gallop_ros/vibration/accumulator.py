@@ -280,11 +280,65 @@ class SensorAccumulator:
 
     def add_batch(self, t_ns: np.ndarray, xyz: np.ndarray) -> list[SensorWindow]:
         """Feed many samples ((k,) stamps, (k, 3) values); the windows that fell due."""
+        return [window for _, window in self.add_block(t_ns, xyz)]
+
+    def add_block(self, t_ns: np.ndarray, xyz: np.ndarray) -> list[tuple[int, SensorWindow]]:
+        """Feed many samples in order, bit for bit as :meth:`add` one by one: (index of the
+        sample that made it due, window) of each window that fell due.
+
+        A block of plain samples (finite, within ``max_abs``, spaced by at least the
+        shortest accepted interval and by less than a gap) is binned as arrays: each bin's
+        sums run in sample order from the open bin's partial sums (a running sum along a
+        row, the order of :meth:`add`'s additions), and only the bins are closed in Python.
+        Any other block goes sample by sample."""
+        t = np.asarray(t_ns, dtype=np.int64)
+        values = np.asarray(xyz, dtype=float)
+        if len(t) and self._plain(t, values):
+            return self._add_plain(t, values)
         out = []
-        for t, (x, y, z) in zip(np.asarray(t_ns).tolist(), np.asarray(xyz, float).tolist()):
-            window = self.add(t, x, y, z)
+        for k, (stamp, (x, y, z)) in enumerate(zip(t.tolist(), values.tolist())):
+            window = self.add(stamp, x, y, z)
             if window is not None:
-                out.append(window)
+                out.append((k, window))
+        return out
+
+    def _plain(self, t: np.ndarray, values: np.ndarray) -> bool:
+        """Whether every sample of the block would be accepted without a gap or restart."""
+        if not (np.isfinite(values).all() and np.abs(values).max() <= self.settings.max_abs):
+            return False
+        steps = np.diff(t) if self._last_ns is None else np.diff(t, prepend=self._last_ns)
+        longest = min(self._gap_bins * self._bin_ns, self._gap_ns)
+        return bool(len(steps) == 0 or (steps.min() >= max(self._min_dt, 1)
+                                        and steps.max() <= longest))
+
+    def _add_plain(self, t: np.ndarray, values: np.ndarray) -> list[tuple[int, SensorWindow]]:
+        if self._origin is None:
+            self._origin = int(t[0])
+        self._last_ns = int(t[-1])
+        self.stats.accepted += len(t)
+        index = ((t - self._origin) + self._half_input_ns) // self._bin_ns
+        starts = np.flatnonzero(np.diff(index, prepend=index[0] - 1))
+        lengths = np.diff(starts, append=len(t))
+        # One row per bin touched: the open bin's partial sums (or 0.0) then its samples,
+        # zero-padded (adding +0.0 changes no sum that started from +0.0).
+        rows = np.zeros((3, len(starts), int(lengths.max()) + 1))
+        group = np.repeat(np.arange(len(starts)), lengths)
+        rank = np.arange(len(t)) - starts[group] + 1
+        rows[:, group, rank] = values.T
+        continuing = int(index[0]) == self._bin
+        if continuing:
+            rows[:, 0, 0] = (self._sx, self._sy, self._sz)
+        sums = np.cumsum(rows, axis=2)[:, :, -1].T.tolist()
+        out = []
+        for g, (first, length, bin_index) in enumerate(zip(
+                starts.tolist(), lengths.tolist(), index[starts].astype(np.int64).tolist())):
+            window = None
+            while bin_index > self._bin:
+                window = self._close_bin() or window
+            if window is not None:
+                out.append((first, window))
+            self._sx, self._sy, self._sz = sums[g]
+            self._n = (self._n if g == 0 and continuing else 0) + length
         return out
 
     def _close_bin(self) -> SensorWindow | None:

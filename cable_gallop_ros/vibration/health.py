@@ -445,6 +445,17 @@ class StayHealthMonitor:
         speed, direction, _ = self.wind.mean(window.start_ns, window.end_ns)
         return WindowJob(window, speed, direction)
 
+    def cut_block(self, t_ns: np.ndarray, xyz: np.ndarray) -> list[WindowJob]:
+        """:meth:`cut` of many samples ((k,) stamps [ns], (k, 3) sensor axes [m/s^2]) with
+        no wind sample among them (the wind history is the same for each): the jobs in
+        order, bit for bit those of :meth:`cut` sample by sample
+        (:meth:`.SensorAccumulator.add_block`)."""
+        jobs = []
+        for _, window in self.accumulator.add_block(t_ns, xyz):
+            speed, direction, _ = self.wind.mean(window.start_ns, window.end_ns)
+            jobs.append(WindowJob(window, speed, direction))
+        return jobs
+
     def analyse(self, job: WindowJob) -> HealthResult:
         """Analyse one window and update the damping trend (call in the order the jobs
         were cut: the trend depends on it)."""
