@@ -160,6 +160,17 @@ class Feeder:
         return sent
 
 
+def _peak_rss_mb(pid: int) -> float:
+    """The process's peak resident set (VmHWM) [MB], nan when it cannot be read."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
 def _latched():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -239,6 +250,8 @@ def main() -> None:
                   f"({b['sent_rate']:.0f} msg/s, {100 * b['handled']:.1f} %); ratio "
                   f"{m['cores'] / b['cores']:.2f}; per message handled "
                   f"{m['us_per_message']:.1f} / {b['us_per_message']:.1f} us", flush=True)
+        peak = {name: _peak_rss_mb(p.pid) for name, p in
+                (("monitor", monitor), ("baseline", baseline))}
     finally:
         _stop(monitor)
         _stop(baseline)
@@ -258,6 +271,10 @@ def main() -> None:
     print(f"  ratio monitor / baseline: cores {_spread(cores, '{:.2f}')}, CPU per message "
           f"handled {_spread(per_message, '{:.2f}')}")
     print(f"  windows analysed by the monitor: {feeder.windows}")
+    print(f"  peak RSS (VmHWM): monitor {peak['monitor']:.0f} MB, baseline "
+          f"{peak['baseline']:.0f} MB (the rings of {args.window:g} s windows are touched as "
+          "they fill: a run shorter than the window shows the streaming part; "
+          "bench_vibration_memory.py has the full window)")
     print(f"machine load average {os.getloadavg()[0]:.2f}; logs in {folder}")
 
 
