@@ -379,7 +379,7 @@ class GallopMonitorNode(Node):
     def _input_matched(self, role: str, event) -> None:
         # Sequence numbers are per publisher and messages do not say whose they are:
         # gaps are counted only while one publisher feeds the topic.
-        if event.current_count != self._input_publishers[role]:
+        if event.current_count != self._input_publishers.get(role, 0):
             self._input_publishers[role] = event.current_count
             self._sequence.pop(role, None)
 
@@ -401,6 +401,7 @@ class GallopMonitorNode(Node):
         """The sensors' subscriptions (raw CDR: decoded here by their kind, recorded as
         received) and the analysis worker with its bounded queue."""
         self._sensor_subscriptions = []
+        self._sensor_subscription = {}  # by sensor key
         self._sensor_topics: dict[str, str] = {}
         self._worker = None
         if not self._health:
@@ -417,12 +418,15 @@ class GallopMonitorNode(Node):
                     kind, entry.topic, functools.partial(self._on_sensor, entry), qos,
                     raw=True, event_callbacks=SubscriptionEventCallbacks(
                         incompatible_qos=self._incompatible_input_qos,
-                        message_lost=self._input_lost, use_default_callbacks=False))
+                        message_lost=self._input_lost,
+                        matched=functools.partial(self._input_matched, entry.key),
+                        use_default_callbacks=False))
             except (InvalidTopicNameException, ValueError) as exc:
                 raise ParameterError(f"stays.{entry.name}.{entry.sensor}.topic = "
                                      f"{entry.topic!r} is not a valid topic name: "
                                      f"{str(exc).splitlines()[0]}") from None
             self._sensor_subscriptions.append((entry, subscription))
+            self._sensor_subscription[entry.key] = subscription
             self._sensor_topics[entry.key] = subscription.topic_name
         # Windows go to one worker thread, in the order they were cut; results come back
         # through a guard condition: published, recorded and levelled on the executor
@@ -481,18 +485,19 @@ class GallopMonitorNode(Node):
         if failures:
             self.get_logger().error("\n".join(failures))
 
-    def _on_sensor(self, entry, data: bytes) -> None:
+    def _on_sensor(self, entry, data: bytes, info: dict) -> None:
         """A sensor message, then every one already queued on the sensor inputs: under
         load the executor pays its wait-set cost once per callback, and 20 000 messages
         per second must not mean 20 000 of them."""
-        self._handle_sensor(entry, data)
+        self._handle_sensor(entry, data, info, self._sensor_subscription[entry.key])
         for other, subscription in self._sensor_subscriptions:
             with subscription.handle:
                 while (taken := subscription.handle.take_message(subscription.msg_type,
                                                                  True)):
-                    self._handle_sensor(other, taken[0])
+                    self._handle_sensor(other, taken[0], taken[1], subscription)
 
-    def _handle_sensor(self, entry, data: bytes) -> None:
+    def _handle_sensor(self, entry, data: bytes, info: dict, subscription) -> None:
+        entry.lost += self._sequence_gap(entry.key, info, subscription)
         kind = entry.kind
         self._transport[kind.received] += 1
         t_ns = self._now_ns()
@@ -543,23 +548,30 @@ class GallopMonitorNode(Node):
             return None
 
     def _count_gap(self, role: str, info: dict) -> None:
-        """Samples lost between the publisher and the monitor (on the way, or dropped by
-        the full input queue), from the publisher's sequence numbers. Counted while the
-        topic has one publisher; a number that does not rise (a restarted publisher)
-        starts afresh rather than guessing."""
+        """A wind input's samples lost before the monitor (:meth:`_sequence_gap`)."""
+        subscription = self._speed_sub if role == "speed" else self._direction_sub
+        lost = self._sequence_gap(role, info, subscription)
+        if lost:
+            self._transport[LOST_GAPS] += lost
+
+    def _sequence_gap(self, key: str, info: dict, subscription) -> int:
+        """Messages lost between the publisher of input ``key`` and the node (on the way,
+        or dropped by the full input queue, the node's shedding under load), from the
+        publisher's sequence numbers. Counted while the topic has one publisher; a number
+        that does not rise (a restarted publisher) starts afresh rather than guessing."""
         number = info.get("publication_sequence_number")
         if number is None:
-            return
-        if self._input_publishers[role] == 0:  # data came before the matched event
-            subscription = self._speed_sub if role == "speed" else self._direction_sub
-            self._input_publishers[role] = subscription.get_publisher_count()
-        if self._input_publishers[role] != 1:
-            return
-        last = self._sequence.get(role)
+            return 0
+        if self._input_publishers.get(key, 0) == 0:  # data came before the matched event
+            self._input_publishers[key] = subscription.get_publisher_count()
+        if self._input_publishers[key] != 1:
+            return 0
+        last = self._sequence.get(key)
+        self._sequence[key] = number
         if last is not None and number > last + 1:
-            self._transport[LOST_GAPS] += number - last - 1
             self._last_loss_ns = time.monotonic_ns()
-        self._sequence[role] = number
+            return number - last - 1
+        return 0
 
     def _handle(self, topic: str, data: bytes, info: dict) -> None:
         role = "speed" if topic == self._speed_topic else "direction"

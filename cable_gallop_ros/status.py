@@ -203,6 +203,7 @@ def vibration_status(stay: StayVibration, node_label: str, now_ns: int) -> Statu
         troubles += [f"{name}{n} {what}" for n, what in (
             (stats.rejected_total, "samples rejected"),
             (entry.malformed, "payloads malformed"), (entry.no_clock, "samples before /clock"),
+            (entry.lost, "messages lost before the node"),
             (sum(stats.windows_rejected.values()), "windows withheld"),
             (entry.dropped, "windows dropped (analysis queue full)")) if n]
         if several and stay.last is not None and entry.sensor not in stay.last[0].sensors:
@@ -271,6 +272,7 @@ def _sensor_values(out: _Builder, entry: StayHealth, prefix: str) -> None:
         out.add(f"{prefix}rejected {reason}", str(count))
     out.add(f"{prefix}malformed payloads", str(entry.malformed))
     out.add(f"{prefix}rejected no_clock", str(entry.no_clock))
+    out.add(f"{prefix}lost (sequence gaps)", str(entry.lost))
     out.add(f"{prefix}gaps", str(stats.gaps))
     out.add(f"{prefix}restarts", str(stats.restarts))
     out.add(f"{prefix}missing bins", str(stats.missing_bins))

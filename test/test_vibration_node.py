@@ -692,3 +692,23 @@ def test_a_fleet_message_waits_for_a_due_window_once(tmp_path, monkeypatch):
     finally:
         health.gate.set()
         worker.stop()
+
+
+def test_a_sensors_lost_messages_are_counted_from_its_publishers_sequence_numbers():
+    """The node's shedding under load (the input queue full, the oldest dropped) and losses
+    on the way show as gaps in the publisher's sequence numbers: counted per sensor while
+    one publisher feeds the topic, afresh after a restarted publisher (the wind inputs'
+    rule)."""
+    from types import SimpleNamespace
+
+    from cable_gallop_ros import node as node_module
+
+    gap = node_module.GallopMonitorNode._sequence_gap
+    node = SimpleNamespace(_input_publishers={}, _sequence={}, _last_loss_ns=None)
+    one = SimpleNamespace(get_publisher_count=lambda: 1)
+    lost = [gap(node, "a", {"publication_sequence_number": n}, one)
+            for n in (1, 2, 3, 7, 8, 2, 3, 10)]
+    assert lost == [0, 0, 0, 3, 0, 0, 0, 6] and node._last_loss_ns is not None
+    assert gap(node, "b", {}, one) == 0  # no sequence number: nothing to say
+    two = SimpleNamespace(get_publisher_count=lambda: 2)
+    assert [gap(node, "c", {"publication_sequence_number": n}, two) for n in (1, 5)] == [0, 0]

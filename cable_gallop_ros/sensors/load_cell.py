@@ -204,6 +204,7 @@ class LoadCell:
     Attributes:
         accepted, rejected: counters of readings (rejected by reason, :data:`REJECT_REASONS`).
         malformed, no_clock: payloads that did not decode, readings before /clock (the node).
+        lost: messages that never reached the node (its count of sequence gaps).
         windows, windows_withheld: windows averaged, and withheld by reason.
         last_force, last_ns: the latest accepted reading [N] and its stamp [ns].
         last: the latest window's force and its comparison (None before the first window).
@@ -216,6 +217,7 @@ class LoadCell:
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
     malformed: int = 0
     no_clock: int = 0
+    lost: int = 0
     windows: int = 0
     windows_withheld: dict[str, int] = field(
         default_factory=lambda: dict.fromkeys(WINDOW_REJECT_REASONS, 0))
@@ -313,6 +315,7 @@ class LoadCell:
         out = [f"load cell: {n} {what}" for n, what in (
             (sum(self.rejected.values()), "readings rejected"),
             (self.malformed, "payloads malformed"), (self.no_clock, "readings before /clock"),
+            (self.lost, "messages lost before the node"),
             (sum(self.windows_withheld.values()), "windows withheld")) if n]
         if self.stale(now_ns):
             out.append("load cell stale" + ("" if self.last_ns is None else
@@ -328,6 +331,7 @@ class LoadCell:
         out += [(f"load cell rejected {reason}", str(n)) for reason, n in self.rejected.items()]
         out += [("load cell malformed payloads", str(self.malformed)),
                 ("load cell rejected no_clock", str(self.no_clock)),
+                ("load cell lost (sequence gaps)", str(self.lost)),
                 ("load cell last force [N]", _fmt(self.last_force, 0)),
                 ("load cell last reading age [s]", "n/a" if self.last_ns is None
                  else _fmt((now_ns - self.last_ns) / 1e9, 2)),

@@ -223,6 +223,8 @@ class StayHealth:
         last: the latest window's result and the log time [ns] of the sample that cut it.
         malformed: Imu payloads that could not be decoded.
         no_clock: messages that came while the node's sim-time clock still read 0.
+        lost: messages the sensor's publisher sent that never reached the node (the
+            node's count of sequence gaps while one publisher feeds the topic).
         dropped: windows cut but not analysed (the node's analysis queue was full).
         sensor: which accelerometer of the stay: "accelerometer", "accelerometer_2", ...
     """
@@ -237,6 +239,7 @@ class StayHealth:
     last: tuple[HealthResult, int] | None = None
     malformed: int = 0
     no_clock: int = 0
+    lost: int = 0
     dropped: int = 0
     sensor: str = ACCELEROMETER.name
 
