@@ -422,7 +422,7 @@ def read_vibration_bag(path: str | Path, engine: str = "auto") -> VibrationBag:
     if engine == "stream":
         imu = _read_imu_stream(path, report, other)
     else:
-        imu = read_imu_arrays(path, report, other)
+        imu = read_imu_arrays(path, report, other, scalars=True)
     bad += imu.undecodable
     recipe = None
     meta = report.metadata.get(METADATA_NAME)
@@ -436,6 +436,7 @@ def read_vibration_bag(path: str | Path, engine: str = "auto") -> VibrationBag:
              for topic, frame in imu.frames.items()}
     arrays = {topic: (np.array(t, dtype=np.int64), np.array(v, dtype=float))
               for topic, (t, v) in scalars.items()}
+    arrays.update(imu.scalars)  # the vector reader's: none reach other()
     forces = {topic: (np.array([r[0] for r in rows], dtype=np.int64),
                       np.array([r[1:] for r in rows], dtype=float).T.reshape(3, -1))
               for topic, rows in wrenches.items()}

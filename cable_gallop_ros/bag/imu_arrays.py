@@ -1,15 +1,23 @@
-"""The accelerometers (sensor_msgs/msg/Imu) of an MCAP bag read in bulk, as arrays.
+"""The accelerometers (sensor_msgs/msg/Imu) and scalars of an MCAP bag read in bulk, as
+arrays, a whole chunk at a time.
 
 :func:`.reading.read_bag` hands out one message at a time and
-:func:`.encoding.decode_imu` decodes it with struct: about 0.2 M messages/s. An Imu's
-CDR has a fixed layout once its frame_id's length is known (header stamp sec/nanosec,
-frame_id, then 37 doubles 8-aligned: orientation 4 + 9 covariance, angular velocity
-3 + 9, linear acceleration 3 + 9), so a chunk's runs of message records of one size
-(:func:`.arrays.chunk_items`, the wind's bulk reader's) are viewed as structured numpy
-arrays and their stamps and accelerations taken in one step. A record of the run whose
-layout differs (another frame_id length, big-endian CDR, a damaged payload) and every
-record outside a run go through :func:`.encoding.decode_imu`, so a payload decodes to
-the same numbers, or is refused, exactly as on the streaming path.
+:func:`.encoding.decode_imu` decodes it with struct: about 0.2 M messages/s. Here a
+chunk is the unit of work. :func:`_locate` follows the chain of its records as *runs*
+(consecutive message records of one size), probing only where a run is expected to end
+(the run before of that size says where: a 100 Hz accelerometer beside a 1 Hz wind
+gives runs of 100 and 2, over and over). The runs of each record size are then joined
+into one structured numpy array, and every record head in it is checked (opcode and
+length: the chain is then exactly the file's). An Imu's CDR has a fixed layout once its
+frame_id's length is known (header stamp sec/nanosec, frame_id, then 37 doubles
+8-aligned: orientation 4 + 9 covariance, angular velocity 3 + 9, linear acceleration
+3 + 9), so every Imu record of a chunk is checked and decoded in one step; a std_msgs
+Float64/Float32 likewise. A record whose layout differs (another frame_id length,
+big-endian CDR, a damaged payload) goes through :func:`.encoding.decode_imu` (or
+:func:`.encoding.decode_scalar`), so a payload gives the same numbers, or is refused,
+exactly as on the streaming path. A chunk that is not all message records (channel and
+schema records, a damaged framing) is read record by record, as
+:func:`.reading.read_bag` reads it, so the same damage gives the same losses.
 
 Messages of every other type are handed to the caller one at a time, in file order.
 The walk over the file's records is :class:`.reading.FileScan`'s, so the same damage
@@ -22,45 +30,58 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import BagError
-from .arrays import ChunkConsumer, chunk_items
-from .encoding import IMU_TYPE, decode_imu
+from .arrays import ChunkConsumer
+from .encoding import IMU_TYPE, decode_imu, decode_scalar
 from .reading import (
     FAR_FUTURE_NS,
+    OP_MESSAGE,
+    RECORD_HEAD,
     BagMessage,
     FileScan,
     ReadReport,
+    chunk_records,
     scan_bag,
 )
 
-_OTHER, _UNKNOWN = -1, -2  # channel codes besides an Imu topic's index
-_CDR_LE_WORD = 0x00000100  # the 4 CDR header bytes of little endian, read as <u4
+# channel codes besides an Imu topic's index
+_OTHER, _SCALAR, _UNKNOWN = -1, -2, -3  # _UNKNOWN the least: code.min() finds it
+_CDR_LE_WORD, _CDR_BE_WORD = 0x00000100, 0x00000000  # the 4 CDR header bytes, read as <u4
 _PAYLOAD = 31  # record head (opcode, length) + channel, sequence, log and publish time
 _HEAD = 16  # CDR header, stamp sec and nanosec, frame_id length
 _DOUBLES = 37
 _ACCELERATION = 25  # index of linear_acceleration.x among the doubles
+_SCALAR_SIZE = {"std_msgs/msg/Float64": 8, "std_msgs/msg/Float32": 4}
 NS_PER_S = 1_000_000_000
-# Records a run needs to take the array path: shorter runs (a 2 Hz accelerometer between
-# the wind's messages) cost less one at a time than numpy's set-up per run.
-_MIN_RUN = 16
 
 
 @functools.lru_cache(maxsize=64)
-def _run_dtype(record_size: int) -> np.dtype:
-    """Message records of ``record_size`` bytes: the record head and, when the payload
-    holds it, the Imu's CDR header, stamp and frame_id length."""
+def _record_dtype(record_size: int) -> np.dtype:
+    """Message records of ``record_size`` bytes: the record head and, where the payload
+    holds them, the CDR header, an Imu's stamp and frame_id length, and a scalar's value
+    read little and big endian, as 8 and as 4 bytes (the fields overlap)."""
     names = ["opcode", "length", "channel", "log_time", "publish_time"]
     formats = ["u1", "<u8", "<u2", "<u8", "<u8"]
     offsets = [0, 1, 9, 15, 23]
-    if record_size - _PAYLOAD >= _HEAD:
-        names += ["cdr", "sec", "nanosec", "frame_length"]
-        formats += ["<u4", "<i4", "<u4", "<u4"]
-        offsets += [_PAYLOAD, _PAYLOAD + 4, _PAYLOAD + 8, _PAYLOAD + 12]
+    data = record_size - _PAYLOAD
+    if data >= 4:
+        names.append("cdr")
+        formats.append("<u4")
+        offsets.append(_PAYLOAD)
+    for size, letter in ((8, "d"), (4, "f")):
+        if data >= 4 + size:
+            names += [f"le{size}", f"be{size}"]
+            formats += [f"<{letter}", f">{letter}"]
+            offsets += [_PAYLOAD + 4, _PAYLOAD + 4]
+    if data >= _HEAD:
+        names += ["sec", "nanosec", "frame_length"]
+        formats += ["<i4", "<u4", "<u4"]
+        offsets += [_PAYLOAD + 4, _PAYLOAD + 8, _PAYLOAD + 12]
     return np.dtype({"names": names, "formats": formats, "offsets": offsets,
                      "itemsize": record_size})
 
@@ -80,13 +101,172 @@ def _layout(record_size: int, frame_length: int) -> np.dtype | None:
                      "itemsize": record_size})
 
 
-def _parse_chunk(buf: bytes) -> list:
-    return chunk_items(buf, _run_dtype, _MIN_RUN)
+def _run_length(buf: bytes, position: int, head: tuple[int, int], size: int,
+                available: int, guess: int) -> int:
+    """The records of ``size`` bytes with ``head`` from ``position`` on (at least 1, at
+    most ``available``), probing only about ``guess`` (the count of the run before of
+    that size) or, off it, galloping and halving."""
+    unpack = RECORD_HEAD.unpack_from
+    low, high = 1, available  # the first record off the run is in [low, high]
+    guess = min(guess, available)
+    if guess > 1:
+        if unpack(buf, position + (guess - 1) * size) == head:
+            low = guess
+        else:
+            high = guess - 1
+    if low == guess and guess < available:
+        if unpack(buf, position + guess * size) != head:
+            return guess
+        step, low = guess, guess + 1
+        while low + step < high and unpack(buf, position + (low + step) * size) == head:
+            low, step = low + step + 1, 2 * step
+        high = min(high, low + step)
+    while low < high:
+        middle = (low + high) // 2
+        if unpack(buf, position + middle * size) == head:
+            low = middle + 1
+        else:
+            high = middle
+    return low
+
+
+class _Blocks:
+    """The runs of a chunk as blocks, per record size: [offset, count, repeats, spacing
+    [bytes], first ordinal, ordinal step]: ``repeats`` runs of ``count`` records,
+    ``spacing`` bytes and ``ordinal step`` records apart (the runs of a 100 Hz
+    accelerometer between those of a 1 Hz wind: one block)."""
+
+    def __init__(self) -> None:
+        self.by_size: dict[int, list[list[int]]] = {}
+        self.count = 0  # records of the chunk (set at the end)
+
+    def add(self, offset: int, size: int, count: int, first: int, repeats: int = 1,
+            spacing: int = 0, step: int = 0) -> None:
+        blocks = self.by_size.setdefault(size, [])
+        if blocks and blocks[-1][1] == count:
+            last = blocks[-1]
+            if last[2] > 1:
+                lattice = last[3], last[5]
+            elif repeats > 1:
+                lattice = spacing, step
+            else:
+                lattice = offset - last[0], first - last[4]
+            if (offset == last[0] + last[2] * lattice[0]
+                    and first == last[4] + last[2] * lattice[1]
+                    and (repeats == 1 or (spacing, step) == lattice)):
+                last[2] += repeats
+                last[3], last[5] = lattice
+                return
+        blocks.append([offset, count, repeats, spacing, first, step])
+
+
+_PERIODS = (2, 3, 4, 6)  # runs in a repeating pattern looked for (consecutive runs
+# differ in size: a pattern has two runs at least)
+
+
+def _locate(buf: bytes, position: int, expected: dict[int, int]) -> tuple[_Blocks, int]:
+    """The runs of message records of a chunk from ``position`` on, as blocks, and where
+    they stop: at the end, or at a record of another kind (schema, channel), a message
+    record too short for its head or one running past the end of the chunk.
+
+    Runs are followed one by one (:func:`_run_length`) until the last ones repeat a
+    pattern; the pattern is then taken as repeating for as long as the head of every
+    run it predicts is where it says (checked in one numpy step), and the walk goes on
+    after it. The caller checks every record's head."""
+    unpack = RECORD_HEAD.unpack_from
+    blocks = _Blocks()
+    recent: list[tuple[int, int, int]] = []  # (offset, size, count) walked
+    end, ordinal = len(buf), 0
+    while position < end:
+        if end - position < 9:
+            break
+        head = unpack(buf, position)
+        if head[0] != OP_MESSAGE or head[1] < 22:
+            break
+        size = 9 + head[1]
+        available = (end - position) // size
+        if not available:
+            break
+        count = _run_length(buf, position, head, size, available, expected.get(size, 1))
+        expected[size] = count
+        blocks.add(position, size, count, ordinal)
+        recent.append((position, size, count))
+        position += count * size
+        ordinal += count
+        for period in _PERIODS:
+            if (len(recent) >= 2 * period and [r[1:] for r in recent[-period:]]
+                    == [r[1:] for r in recent[-2 * period:-period]]):
+                repeats = _repeats(buf, position, recent[-period:])
+                if repeats:
+                    pattern = recent[-period:]
+                    spacing = position - pattern[0][0]
+                    step = sum(r[2] for r in pattern)
+                    first = ordinal
+                    for offset, size, count in pattern:
+                        blocks.add(offset + spacing, size, count, first, repeats, spacing,
+                                   step)
+                        first += count
+                    position += repeats * spacing
+                    ordinal += repeats * step
+                recent.clear()
+                break
+    blocks.count = ordinal
+    return blocks, position
+
+
+def _repeats(buf: bytes, position: int, pattern: list[tuple[int, int, int]]) -> int:
+    """How many times the runs ``pattern`` (offset, size, count) repeat from
+    ``position`` on, judged by the head of each run's first record."""
+    spacing = position - pattern[0][0]
+    fits = (len(buf) - position) // spacing
+    if not fits:
+        return 0
+    starts = np.array([offset - pattern[0][0] for offset, _, _ in pattern])
+    want = np.frombuffer(b"".join(RECORD_HEAD.pack(OP_MESSAGE, size - 9)
+                                  for _, size, _ in pattern), np.uint8).reshape(-1, 9)
+    where = (position + spacing * np.arange(fits)[:, None] + starts)[..., None] + np.arange(9)
+    same = (np.frombuffer(buf, np.uint8)[where] == want).all(axis=(1, 2))
+    return fits if same.all() else int(np.argmin(same))
+
+
+class _Located:
+    """A chunk of message records only: per record size, every record as one structured
+    array (heads checked) and the records' places in the chunk (ordinals)."""
+
+    __slots__ = ("count", "groups")
+
+    def __init__(self, buf: bytes, blocks: _Blocks) -> None:
+        self.count = blocks.count
+        self.groups: list[tuple[np.ndarray, np.ndarray | None]] = []
+        whole = len(blocks.by_size) == 1
+        for size, pieces in blocks.by_size.items():
+            raw = np.dtype(f"V{size}")  # joined as raw bytes: numpy would repack the fields
+            parts, ordinals = [], []
+            for offset, count, repeats, spacing, first, step in pieces:
+                if repeats == 1:
+                    parts.append(np.frombuffer(buf, raw, count, offset))
+                else:
+                    parts.append(np.ndarray((repeats, count), raw, buf, offset,
+                                            (spacing, size)).reshape(-1))
+                if not whole:
+                    ordinals.append(((first + step * np.arange(repeats))[:, None]
+                                     + np.arange(count)).reshape(-1))
+            records = (parts[0] if len(parts) == 1 else np.concatenate(parts)).view(
+                _record_dtype(size))
+            if ((records["opcode"] != OP_MESSAGE).any()
+                    or (records["length"] != size - 9).any()):
+                raise _NotRunsError
+            self.groups.append((records, None if whole else (
+                ordinals[0] if len(ordinals) == 1 else np.concatenate(ordinals))))
+
+
+class _NotRunsError(Exception):
+    """A head of a located run differs: the chunk is read record by record."""
 
 
 @dataclass
 class ImuArrays:
-    """The decoded Imu messages of a bag, per topic in file order.
+    """The decoded Imu (and scalar) messages of a bag, per topic in file order.
 
     Attributes:
         stamps: topic -> header stamps [ns] (int64).
@@ -94,44 +274,103 @@ class ImuArrays:
         frames: topic -> the frame_id of its first decoded message (topics in the order
             of their first decoded message; a topic none of whose messages decodes is
             absent).
-        undecodable: Imu messages that did not decode (counted, skipped).
+        undecodable: Imu and scalar messages that did not decode (counted, skipped).
+        scalars: topic -> (log times [ns] int64, values float) of the std_msgs Float64
+            and Float32 topics when asked for (:func:`read_imu_arrays`), in the order of
+            their first decoded message.
     """
 
     stamps: dict[str, np.ndarray]
     acceleration: dict[str, np.ndarray]
     frames: dict[str, str]
     undecodable: int = 0
+    scalars: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+class _Series:
+    """One topic's times and values in file order: arrays, and values taken one at a
+    time since the last array (``pending``)."""
+
+    def __init__(self, width: int) -> None:
+        self.width = width
+        self.parts: list[tuple[np.ndarray, np.ndarray]] = []
+        self.times: list[int] = []
+        self.values: list = []
+
+    def add(self, times: np.ndarray, values: np.ndarray) -> None:
+        self._flush()
+        self.parts.append((times, values))
+
+    def _flush(self) -> None:
+        if self.times:
+            values = np.array(self.values, dtype=float)
+            self.parts.append((np.array(self.times, dtype=np.int64),
+                               values.reshape(-1, self.width) if self.width else values))
+            self.times, self.values = [], []
+
+    def take(self) -> tuple[np.ndarray, np.ndarray]:
+        self._flush()
+        return (np.concatenate([p[0] for p in self.parts]),
+                np.concatenate([p[1] for p in self.parts]))
+
+
+def _in_order(pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(times, values) of pieces (ordinals, times, values) from several record sizes,
+    merged into the order of the chunk."""
+    if len(pieces) == 1:
+        return pieces[0][1], pieces[0][2]
+    order = np.argsort(np.concatenate([p[0] for p in pieces]), kind="stable")
+    return (np.concatenate([p[1] for p in pieces])[order],
+            np.concatenate([p[2] for p in pieces])[order])
 
 
 class _ImuReader(ChunkConsumer):
-    """State of one bulk read: channel codes, the report and the arrays per topic."""
+    """State of one bulk read: channel codes, the report and the series per topic."""
 
-    def __init__(self, report: ReadReport, other: Callable[[BagMessage], None]) -> None:
-        self.report, self.other = report, other
+    def __init__(self, report: ReadReport, other: Callable[[BagMessage], None],
+                 scalars: bool) -> None:
+        self.report, self.other, self.scalars = report, other, scalars
         self.scan: FileScan | None = None
-        # channel id -> index of its Imu topic, _OTHER or _UNKNOWN (ids are uint16)
+        # channel id -> index of its Imu topic, _SCALAR, _OTHER or _UNKNOWN (ids are
+        # uint16); of a scalar channel: its topic's index and its value's width [bytes]
         self.code = np.full(1 << 16, _UNKNOWN, dtype=np.int32)
+        self.scalar_code = np.zeros(1 << 16, dtype=np.int32)
+        self.width = np.zeros(1 << 16, dtype=np.int8)
         self.topics: list[str] = []
         self.index: dict[str, int] = {}
-        self.parts: list[list[tuple[np.ndarray, np.ndarray]]] = []
-        self.pending: list[tuple[list[int], list[tuple[float, float, float]]]] = []
+        self.series: list[_Series] = []
+        self.scalar_topics: list[str] = []
+        self.scalar_index: dict[str, int] = {}
+        self.scalar_series: list[_Series] = []
         self.frames: dict[str, str] = {}
+        self.scalar_order: dict[str, None] = {}  # scalar topics by first decoded message
         self.undecodable = 0
         self.last_time = -1  # carried across the files of a bag, as read_bag does
+        self.expected: dict[int, int] = {}  # record size -> count of its last run
 
     def _define(self, channel_id: int, topic: str, type_name: str) -> None:
-        if type_name != IMU_TYPE:
+        if type_name == IMU_TYPE:
+            if topic not in self.index:
+                self.index[topic] = len(self.topics)
+                self.topics.append(topic)
+                self.series.append(_Series(3))
+            self.code[channel_id] = self.index[topic]
+        elif self.scalars and type_name in _SCALAR_SIZE:
+            if topic not in self.scalar_index:
+                self.scalar_index[topic] = len(self.scalar_topics)
+                self.scalar_topics.append(topic)
+                self.scalar_series.append(_Series(0))
+            self.code[channel_id] = _SCALAR
+            self.scalar_code[channel_id] = self.scalar_index[topic]
+            self.width[channel_id] = _SCALAR_SIZE[type_name]
+        else:
             self.code[channel_id] = _OTHER
-            return
-        if topic not in self.index:
-            self.index[topic] = len(self.topics)
-            self.topics.append(topic)
-            self.parts.append([])
-            self.pending.append(([], []))
-        self.code[channel_id] = self.index[topic]
+
+    # -- a chunk record by record ---------------------------------------------------
 
     def _single(self, channel_id: int, log_time: int, publish_time: int, data) -> None:
-        """A message outside a run: :func:`.reading.read_bag`'s rules, one at a time."""
+        """A message of a chunk read record by record: :func:`.reading.read_bag`'s rules."""
         code = int(self.code[channel_id])
         report = self.report
         if code == _UNKNOWN:
@@ -144,79 +383,165 @@ class _ImuReader(ChunkConsumer):
             report.non_monotonic += 1
         self.last_time = log_time
         report.messages += 1
+        topic, type_name = self.scan.channels[channel_id]
         if code == _OTHER:
-            topic, type_name = self.scan.channels[channel_id]
             self.other(BagMessage(topic, type_name, log_time, publish_time, data))
             return
         try:
-            imu = decode_imu(data)
+            if code == _SCALAR:
+                value = decode_scalar(data, type_name)
+            else:
+                imu = decode_imu(data)
         except BagError:
             self.undecodable += 1
             return
-        stamps, values = self.pending[code]
-        stamps.append(imu.stamp_ns)
-        values.append(imu.acceleration)
+        if code == _SCALAR:
+            series = self.scalar_series[int(self.scalar_code[channel_id])]
+            series.times.append(log_time)
+            series.values.append(value)
+            self.scalar_order.setdefault(topic)
+            return
+        series = self.series[code]
+        series.times.append(imu.stamp_ns)
+        series.values.append(imu.acceleration)
         self.frames.setdefault(self.topics[code], imu.frame_id)
 
-    def _run(self, run: np.ndarray) -> None:
-        """A run of records of one size: the same rules on arrays."""
+    # -- a chunk of message records only, in bulk ------------------------------------
+
+    def parse(self, buf: bytes) -> list:
+        """A chunk's items: a :class:`_Located` for each stretch of message records,
+        :func:`.reading.chunk_records`'s items for the records between (schemas,
+        channels), each parsed as that function parses the whole chunk, so the same
+        damage raises the same error."""
+        items: list = []
+        position, end = 0, len(buf)
+        while position < end:
+            blocks, stop = _locate(buf, position, self.expected)
+            if blocks.count:
+                try:
+                    items.append(_Located(buf, blocks))
+                except _NotRunsError:
+                    return list(chunk_records(buf))
+            if stop >= end:
+                break
+            if end - stop < 9:
+                return list(chunk_records(buf))  # raises where read_bag raises
+            position = stop + 9 + RECORD_HEAD.unpack_from(buf, stop)[1]
+            if position > end:
+                return list(chunk_records(buf))
+            items.extend(chunk_records(buf, stop, position))
+        return items
+
+    def apply(self, items: list) -> None:
+        for item in items:
+            if isinstance(item, _Located):
+                self._chunk(item)
+            else:
+                super().apply((item,))
+
+    def _chunk(self, chunk: _Located) -> None:
+        """:meth:`_single`'s rules on every record of a chunk at once."""
         report = self.report
-        code = self.code[run["channel"]]
-        known = code != _UNKNOWN
-        report.orphaned += int(np.count_nonzero(~known))
-        far = known & (run["log_time"] >= np.uint64(FAR_FUTURE_NS))
-        if far.any():  # skipped before the cast: int64 would wrap them negative
-            report.far_future += int(np.count_nonzero(far))
-            known &= ~far
-        if not known.all():
-            code, run = code[known], run[known]
-        if not len(run):
+        self.scan.found_messages += chunk.count
+        accepted: list[tuple[np.ndarray, np.ndarray]] = []  # (ordinals, log times)
+        imu: dict[int, list] = {}  # topic code -> [(ordinals, stamps, accelerations)]
+        scalar: dict[int, list] = {}  # scalar topic -> [(ordinals, times, values)]
+        firsts: list[tuple[int, int, str, bytes | None]] = []  # first decoded per topic
+        others: list[tuple[int, BagMessage]] = []
+        for records, ordinals in chunk.groups:
+            if ordinals is None:
+                ordinals = np.arange(len(records))
+            code = self.code[records["channel"]]
+            log_time = records["log_time"]
+            if code.min() == _UNKNOWN or log_time.max() >= np.uint64(FAR_FUTURE_NS):
+                known = code != _UNKNOWN
+                report.orphaned += len(code) - int(np.count_nonzero(known))
+                far = known & (log_time >= np.uint64(FAR_FUTURE_NS))
+                report.far_future += int(np.count_nonzero(far))
+                keep = known & ~far  # far ones dropped before the cast: int64 would wrap
+                records, ordinals, code = records[keep], ordinals[keep], code[keep]
+                log_time = records["log_time"]
+                if not len(records):
+                    continue
+            times = log_time.astype(np.int64)
+            accepted.append((ordinals, times))
+            if code.min() >= 0:  # the usual group: an accelerometer's records
+                self._imu_group(records, ordinals, code, imu, firsts)
+                continue
+            kinds = code >= 0
+            if kinds.any():
+                self._imu_group(records[kinds], ordinals[kinds], code[kinds], imu, firsts)
+            kinds = code == _SCALAR
+            if kinds.any():
+                self._scalar_group(records[kinds], ordinals[kinds], times[kinds], scalar,
+                                   firsts)
+            for k in np.flatnonzero(code == _OTHER).tolist():
+                topic, type_name = self.scan.channels[int(records["channel"][k])]
+                others.append((int(ordinals[k]), BagMessage(
+                    topic, type_name, int(times[k]), int(records["publish_time"][k]),
+                    _payload(records, k))))
+        self._sequence(chunk.count, accepted)
+        for code, pieces in imu.items():
+            self.series[code].add(*_in_order(pieces))
+        for code, pieces in scalar.items():
+            self.scalar_series[code].add(*_in_order(pieces))
+        for _, kind, topic, payload in sorted(firsts, key=lambda f: f[0]):
+            if kind:
+                self.frames.setdefault(topic, decode_imu(payload).frame_id)
+            else:
+                self.scalar_order.setdefault(topic)
+        for _, message in sorted(others, key=lambda o: o[0]):
+            self.other(message)
+
+    def _sequence(self, count: int, accepted: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        """Count the chunk's accepted messages and those earlier than the one before."""
+        if not accepted:
             return
-        times = run["log_time"].astype(np.int64)
+        if len(accepted) == 1:
+            times = accepted[0][1]
+        else:
+            times = np.empty(count, np.int64)
+            present = np.zeros(count, bool)
+            for ordinals, part in accepted:
+                times[ordinals] = part
+                present[ordinals] = True
+            times = times[present]
+        report = self.report
+        report.messages += len(times)
         report.non_monotonic += (int(times[0]) < self.last_time) + int(
             np.count_nonzero(times[1:] < times[:-1]))
         self.last_time = int(times[-1])
-        report.messages += len(run)
-        imu = code >= 0
-        if not imu.all():
-            for k in np.flatnonzero(~imu).tolist():
-                topic, type_name = self.scan.channels[int(run["channel"][k])]
-                self.other(BagMessage(topic, type_name, int(times[k]),
-                                      int(run["publish_time"][k]), _payload(run, k)))
-            code, run = code[imu], run[imu]
-            if not len(run):
-                return
-        stamps, acceleration, ok = self._decode(run)
-        if not ok.all():
-            code = np.where(ok, code, _OTHER)
-        if code[0] == code[-1] and (code == code[0]).all():
-            order = [int(code[0])]  # the usual run: one sensor, every payload decoded
+
+    def _imu_group(self, records: np.ndarray, ordinals: np.ndarray, code: np.ndarray,
+                   out: dict[int, list], firsts: list) -> None:
+        """Decode a group's Imu records, adding (ordinals, stamps, accelerations) per topic."""
+        stamps, acceleration, ok = self._decode(records)
+        if ok.all() and code[0] == code[-1] and (code == code[0]).all():
+            topics = [(int(code[0]), None)]  # the usual group: one sensor, all decoded
         else:
-            present, first = np.unique(code, return_index=True)
-            order = present[np.argsort(first)].tolist()
-        for topic_code in order:
-            if topic_code < 0:
-                continue
-            mine = code == topic_code
-            self._flush(topic_code)
-            if len(order) == 1:
-                self.parts[topic_code].append((stamps, acceleration))
+            present = np.unique(code[ok])
+            topics = [(int(c), ok & (code == c)) for c in present.tolist()]
+        for topic_code, mine in topics:
+            if mine is None:
+                out.setdefault(topic_code, []).append((ordinals, stamps, acceleration))
+                k = 0
             else:
-                self.parts[topic_code].append((stamps[mine], acceleration[mine]))
+                out.setdefault(topic_code, []).append(
+                    (ordinals[mine], stamps[mine], acceleration[mine]))
+                k = int(np.argmax(mine))
             topic = self.topics[topic_code]
             if topic not in self.frames:
-                k = int(np.argmax(mine))
-                self.frames[topic] = decode_imu(_payload(run, k)).frame_id
+                firsts.append((int(ordinals[k]), 1, topic, _payload(records, k)))
 
     def _decode(self, run: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(stamps [ns], accelerations (k, 3), decoded) of a run of Imu records: the
-        records of the run's usual layout as arrays, the others by decode_imu."""
+        """(stamps [ns], accelerations (k, 3), decoded) of Imu records of one size: those
+        of the usual layout as arrays, the others by decode_imu."""
         count = len(run)
         stamps = np.zeros(count, np.int64)
         acceleration = np.zeros((count, 3))
         fast = np.zeros(count, bool)
         size = run.dtype.itemsize
-        if "cdr" in run.dtype.names:
+        if "sec" in run.dtype.names:
             little = run["cdr"] == _CDR_LE_WORD
             if little.any():
                 frame_length = int(run["frame_length"][int(np.argmax(little))])
@@ -228,6 +553,8 @@ class _ImuReader(ChunkConsumer):
                     stamps = (run["sec"].astype(np.int64) * NS_PER_S
                               + run["nanosec"].astype(np.int64))
                     acceleration = np.array(fields["acceleration"])
+        if fast.all():
+            return stamps, acceleration, fast
         ok = fast.copy()
         for k in np.flatnonzero(~fast).tolist():
             try:
@@ -240,23 +567,47 @@ class _ImuReader(ChunkConsumer):
             ok[k] = True
         return stamps, acceleration, ok
 
-    def _flush(self, topic_code: int) -> None:
-        """Move the topic's messages decoded one at a time into its parts (file order)."""
-        stamps, values = self.pending[topic_code]
-        if stamps:
-            self.parts[topic_code].append((np.array(stamps, dtype=np.int64),
-                                           np.array(values, dtype=float).reshape(-1, 3)))
-            self.pending[topic_code] = ([], [])
+    def _scalar_group(self, records: np.ndarray, ordinals: np.ndarray, times: np.ndarray,
+                      out: dict[int, list], firsts: list) -> None:
+        """Decode a group's Float64/Float32 records as :func:`.encoding.decode_scalar`
+        does, adding (ordinals, log times, values) per topic."""
+        channel = records["channel"]
+        width = self.width[channel]
+        data = records.dtype.itemsize - _PAYLOAD
+        names = records.dtype.names
+        values = np.zeros(len(records))
+        ok = np.zeros(len(records), bool)
+        if "cdr" in names:
+            little, big = records["cdr"] == _CDR_LE_WORD, records["cdr"] == _CDR_BE_WORD
+            for size in (8, 4):
+                mine = width == size
+                if data < 4 + size or not mine.any():
+                    continue  # too short for the type: not decoded
+                if mine.all() and little.all():
+                    values, ok = records[f"le{size}"].astype(float), mine
+                    break
+                ok_le, ok_be = mine & little, mine & big
+                values[ok_le] = records[f"le{size}"][ok_le]
+                values[ok_be] = records[f"be{size}"][ok_be]
+                ok = ok | ok_le | ok_be
+        self.undecodable += len(ok) - int(np.count_nonzero(ok))
+        topic = self.scalar_code[channel]
+        for topic_code in np.unique(topic[ok]).tolist():
+            mine = ok & (topic == topic_code)
+            out.setdefault(topic_code, []).append(
+                (ordinals[mine], times[mine], values[mine]))
+            name = self.scalar_topics[topic_code]
+            if name not in self.scalar_order:
+                firsts.append((int(ordinals[int(np.argmax(mine))]), 0, name, None))
 
     def take(self) -> ImuArrays:
         stamps, acceleration = {}, {}
         for topic in self.frames:
-            code = self.index[topic]
-            self._flush(code)
-            parts = self.parts[code]
-            stamps[topic] = np.concatenate([p[0] for p in parts])
-            acceleration[topic] = np.concatenate([p[1] for p in parts]).T
-        return ImuArrays(stamps, acceleration, dict(self.frames), self.undecodable)
+            stamps[topic], values = self.series[self.index[topic]].take()
+            acceleration[topic] = values.T
+        scalars = {topic: self.scalar_series[self.scalar_index[topic]].take()
+                   for topic in self.scalar_order}
+        return ImuArrays(stamps, acceleration, dict(self.frames), self.undecodable, scalars)
 
 
 def _payload(run: np.ndarray, k: int) -> bytes:
@@ -265,24 +616,29 @@ def _payload(run: np.ndarray, k: int) -> bytes:
 
 
 def read_imu_arrays(path: str | Path, report: ReadReport,
-                    other: Callable[[BagMessage], None]) -> ImuArrays:
-    """Every Imu message of the bag ``path`` decoded into arrays; every other message
-    handed to ``other`` in file order.
+                    other: Callable[[BagMessage], None], scalars: bool = False
+                    ) -> ImuArrays:
+    """Every Imu message of the bag ``path`` decoded into arrays (with ``scalars``, every
+    std_msgs Float64 and Float32 message too); every other message handed to ``other``
+    in file order.
 
     The same stamps, accelerations, frames and undecodable messages as
-    :func:`.reading.read_bag` with :func:`.encoding.decode_imu`, and the same report.
+    :func:`.reading.read_bag` with :func:`.encoding.decode_imu` (and
+    :func:`.encoding.decode_scalar`: the log times and values), and the same report.
 
     Args:
         path: the bag: an MCAP file or a rosbag2 folder (see :func:`.reading.bag_files`).
         report: filled as :func:`.reading.read_bag` fills it.
-        other: called with each message that is not a sensor_msgs/msg/Imu.
+        other: called with each message that is not a sensor_msgs/msg/Imu (nor, with
+            ``scalars``, a std_msgs Float64 or Float32).
+        scalars: read the Float64 and Float32 topics into :attr:`ImuArrays.scalars`.
 
     Raises:
         BagError: missing, empty or non-MCAP file, a folder that is not a bag.
     """
-    reader = _ImuReader(report, other)
+    reader = _ImuReader(report, other, scalars)
     for scan in scan_bag(path, report):
         reader.start(scan)
-        for items in scan.records(_parse_chunk):
+        for items in scan.records(reader.parse):
             reader.apply(items)
     return reader.take()

@@ -180,14 +180,16 @@ def _string_map_at(buf: bytes, offset: int) -> dict[str, str]:
 
 
 
-def chunk_records(buf: bytes):
-    """(opcode, parsed) for the schema, channel and message records of a chunk payload.
+def chunk_records(buf: bytes, start: int = 0, stop: int | None = None):
+    """(opcode, parsed) for the schema, channel and message records of a chunk payload
+    (those that begin in [``start``, ``stop``): a record boundary, and the end).
 
     Parsed by hand with struct rather than with mcap's record classes: this is the
     replay's hot loop, and the generic reader is several times slower per message.
     """
-    offset, end = 0, len(buf)
-    while offset < end:
+    offset, end = start, len(buf)
+    stop = end if stop is None else stop
+    while offset < stop:
         opcode, length = RECORD_HEAD.unpack_from(buf, offset)
         body = offset + 9
         offset = body + length
