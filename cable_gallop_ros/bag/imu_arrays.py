@@ -218,15 +218,15 @@ def _repeats(buf: bytes, position: int, pattern: list[tuple[int, int, int]]) -> 
     """How many times the runs ``pattern`` (offset, size, count) repeat from
     ``position`` on, judged by the head of each run's first record."""
     spacing = position - pattern[0][0]
+    heads = [(offset - pattern[0][0], RECORD_HEAD.pack(OP_MESSAGE, size - 9))
+             for offset, size, _ in pattern]
     fits = (len(buf) - position) // spacing
-    if not fits:
-        return 0
-    starts = np.array([offset - pattern[0][0] for offset, _, _ in pattern])
-    want = np.frombuffer(b"".join(RECORD_HEAD.pack(OP_MESSAGE, size - 9)
-                                  for _, size, _ in pattern), np.uint8).reshape(-1, 9)
-    where = (position + spacing * np.arange(fits)[:, None] + starts)[..., None] + np.arange(9)
-    same = (np.frombuffer(buf, np.uint8)[where] == want).all(axis=(1, 2))
-    return fits if same.all() else int(np.argmin(same))
+    for repeat in range(fits):
+        start = position + repeat * spacing
+        for offset, head in heads:
+            if buf[start + offset:start + offset + 9] != head:
+                return repeat
+    return fits
 
 
 class _Located:
@@ -239,25 +239,26 @@ class _Located:
         self.count = blocks.count
         self.groups: list[tuple[np.ndarray, np.ndarray | None]] = []
         whole = len(blocks.by_size) == 1
+        view = memoryview(buf)
         for size, pieces in blocks.by_size.items():
-            raw = np.dtype(f"V{size}")  # joined as raw bytes: numpy would repack the fields
-            parts, ordinals = [], []
-            for offset, count, repeats, spacing, first, step in pieces:
-                if repeats == 1:
-                    parts.append(np.frombuffer(buf, raw, count, offset))
-                else:
-                    parts.append(np.ndarray((repeats, count), raw, buf, offset,
-                                            (spacing, size)).reshape(-1))
-                if not whole:
-                    ordinals.append(((first + step * np.arange(repeats))[:, None]
-                                     + np.arange(count)).reshape(-1))
-            records = (parts[0] if len(parts) == 1 else np.concatenate(parts)).view(
-                _record_dtype(size))
+            dtype = _record_dtype(size)
+            runs = [(offset + k * spacing, count, first + k * step)
+                    for offset, count, repeats, spacing, first, step in pieces
+                    for k in range(repeats)]
+            if len(runs) == 1:
+                records = np.frombuffer(buf, dtype, runs[0][1], runs[0][0])
+            else:
+                records = np.frombuffer(b"".join([view[o:o + size * c] for o, c, _ in runs]),
+                                        dtype)
             if ((records["opcode"] != OP_MESSAGE).any()
                     or (records["length"] != size - 9).any()):
                 raise _NotRunsError
-            self.groups.append((records, None if whole else (
-                ordinals[0] if len(ordinals) == 1 else np.concatenate(ordinals))))
+            ordinals = None
+            if not whole:  # each record's place in the chunk
+                counts = np.array([c for _, c, _ in runs])
+                shift = np.array([f for _, _, f in runs]) - (np.cumsum(counts) - counts)
+                ordinals = np.arange(len(records)) + np.repeat(shift, counts)
+            self.groups.append((records, ordinals))
 
 
 class _NotRunsError(Exception):
@@ -501,11 +502,13 @@ class _ImuReader(ChunkConsumer):
             times = accepted[0][1]
         else:
             times = np.empty(count, np.int64)
-            present = np.zeros(count, bool)
             for ordinals, part in accepted:
                 times[ordinals] = part
-                present[ordinals] = True
-            times = times[present]
+            if sum(len(part) for _, part in accepted) < count:  # some were dropped
+                present = np.zeros(count, bool)
+                for ordinals, _ in accepted:
+                    present[ordinals] = True
+                times = times[present]
         report = self.report
         report.messages += len(times)
         report.non_monotonic += (int(times[0]) < self.last_time) + int(
@@ -519,8 +522,7 @@ class _ImuReader(ChunkConsumer):
         if ok.all() and code[0] == code[-1] and (code == code[0]).all():
             topics = [(int(code[0]), None)]  # the usual group: one sensor, all decoded
         else:
-            present = np.unique(code[ok])
-            topics = [(int(c), ok & (code == c)) for c in present.tolist()]
+            topics = [(c, ok & (code == c)) for c in sorted(set(code[ok].tolist()))]
         for topic_code, mine in topics:
             if mine is None:
                 out.setdefault(topic_code, []).append((ordinals, stamps, acceleration))
@@ -592,7 +594,7 @@ class _ImuReader(ChunkConsumer):
                 ok = ok | ok_le | ok_be
         self.undecodable += len(ok) - int(np.count_nonzero(ok))
         topic = self.scalar_code[channel]
-        for topic_code in np.unique(topic[ok]).tolist():
+        for topic_code in sorted(set(topic[ok].tolist())):
             mine = ok & (topic == topic_code)
             out.setdefault(topic_code, []).append(
                 (ordinals[mine], times[mine], values[mine]))
