@@ -235,11 +235,15 @@ class _Located:
 
     __slots__ = ("count", "groups")
 
-    def __init__(self, buf: bytes, blocks: _Blocks) -> None:
+    def __init__(self, buf: bytes, blocks: _Blocks, scratch: bytearray) -> None:
+        """``scratch``: where the runs of each size are joined, at least ``len(buf)``
+        bytes (reused chunk after chunk, since a fresh buffer of a chunk's size costs
+        page faults: what a chunk gives its reader are copies, no view of it)."""
         self.count = blocks.count
         self.groups: list[tuple[np.ndarray, np.ndarray | None]] = []
         whole = len(blocks.by_size) == 1
         view = memoryview(buf)
+        into, place = memoryview(scratch), 0
         for size, pieces in blocks.by_size.items():
             dtype = _record_dtype(size)
             runs = [(offset + k * spacing, count, first + k * step)
@@ -248,8 +252,11 @@ class _Located:
             if len(runs) == 1:
                 records = np.frombuffer(buf, dtype, runs[0][1], runs[0][0])
             else:
-                records = np.frombuffer(b"".join([view[o:o + size * c] for o, c, _ in runs]),
-                                        dtype)
+                start = place
+                for o, c, _ in runs:
+                    into[place:place + size * c] = view[o:o + size * c]
+                    place += size * c
+                records = np.frombuffer(scratch, dtype, (place - start) // size, start)
             if ((records["opcode"] != OP_MESSAGE).any()
                     or (records["length"] != size - 9).any()):
                 raise _NotRunsError
@@ -289,30 +296,51 @@ class ImuArrays:
 
 
 class _Series:
-    """One topic's times and values in file order: arrays, and values taken one at a
-    time since the last array (``pending``)."""
+    """One topic's times and values in file order, written into arrays grown as needed
+    (:meth:`reserve` sizes them from the summary's count: the output of a day at 100 Hz
+    is 276 MB, and parts joined at the end would take it twice, page faults and all);
+    values taken one at a time wait in ``times``/``values`` for the next array."""
 
     def __init__(self, width: int) -> None:
         self.width = width
-        self.parts: list[tuple[np.ndarray, np.ndarray]] = []
+        self.count = 0
+        self.out_times = np.empty(0, np.int64)
+        self.out_values = np.empty((0, width) if width else 0)
         self.times: list[int] = []
         self.values: list = []
 
+    def reserve(self, capacity: int) -> None:
+        if capacity > len(self.out_times):
+            self._resize(capacity)
+
+    def _resize(self, capacity: int) -> None:
+        times, values = self.out_times, self.out_values
+        self.out_times = np.empty(capacity, np.int64)
+        self.out_values = np.empty((capacity, *values.shape[1:]))
+        self.out_times[:self.count] = times[:self.count]
+        self.out_values[:self.count] = values[:self.count]
+
     def add(self, times: np.ndarray, values: np.ndarray) -> None:
         self._flush()
-        self.parts.append((times, values))
+        end = self.count + len(times)
+        if end > len(self.out_times):
+            self._resize(max(end, 2 * len(self.out_times), 1024))
+        self.out_times[self.count:end] = times
+        self.out_values[self.count:end] = values
+        self.count = end
 
     def _flush(self) -> None:
         if self.times:
-            values = np.array(self.values, dtype=float)
-            self.parts.append((np.array(self.times, dtype=np.int64),
-                               values.reshape(-1, self.width) if self.width else values))
+            times, values = self.times, np.array(self.values, dtype=float)
             self.times, self.values = [], []
+            self.add(np.array(times, dtype=np.int64),
+                     values.reshape(-1, self.width) if self.width else values)
 
     def take(self) -> tuple[np.ndarray, np.ndarray]:
         self._flush()
-        return (np.concatenate([p[0] for p in self.parts]),
-                np.concatenate([p[1] for p in self.parts]))
+        if self.count < len(self.out_times) // 2:  # much reserved in vain: let it go
+            self._resize(self.count)
+        return self.out_times[:self.count], self.out_values[:self.count]
 
 
 def _in_order(pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -349,6 +377,16 @@ class _ImuReader(ChunkConsumer):
         self.undecodable = 0
         self.last_time = -1  # carried across the files of a bag, as read_bag does
         self.expected: dict[int, int] = {}  # record size -> count of its last run
+        self.scratch: list[bytearray] = []  # see _Located
+
+    def start(self, scan: FileScan) -> None:
+        super().start(scan)
+        if scan.summary_counts and self.series:
+            # the file's message count, shared by its accelerometers (a count beyond
+            # one message per 8 bytes of file is damage: it is not taken)
+            messages = min(scan.summary_counts[1], scan.path.stat().st_size // 8)
+            for series in self.series:
+                series.reserve(series.count + messages // len(self.series))
 
     def _define(self, channel_id: int, topic: str, type_name: str) -> None:
         if type_name == IMU_TYPE:
@@ -415,14 +453,19 @@ class _ImuReader(ChunkConsumer):
         channels), each parsed as that function parses the whole chunk, so the same
         damage raises the same error."""
         items: list = []
-        position, end = 0, len(buf)
+        position, end, stretches = 0, len(buf), 0
         while position < end:
             blocks, stop = _locate(buf, position, self.expected)
             if blocks.count:
+                if len(self.scratch) == stretches:  # a buffer for each stretch
+                    self.scratch.append(bytearray())
+                if len(self.scratch[stretches]) < len(buf):  # (a new one: the last
+                    self.scratch[stretches] = bytearray(len(buf))  # chunk's may be viewed)
                 try:
-                    items.append(_Located(buf, blocks))
+                    items.append(_Located(buf, blocks, self.scratch[stretches]))
                 except _NotRunsError:
                     return list(chunk_records(buf))
+                stretches += 1
             if stop >= end:
                 break
             if end - stop < 9:

@@ -152,10 +152,13 @@ def _chunk_payload(chunk) -> bytes:
 
 
 def _read_bounded(read, limit: int) -> bytes:
-    """Up to ``limit`` bytes from ``read(size)`` (which may return less than asked)."""
+    """Up to ``limit`` bytes from ``read(size)`` (which may return less than asked).
+
+    A chunk as writers make them (1-4 MiB) comes in one read, and the join then returns
+    it as it is: no second copy, no second allocation of its size."""
     parts, total = [], 0
     while total < limit:
-        part = read(min(limit - total, 1 << 20))
+        part = read(min(limit - total, 1 << 24))
         if not part:
             break
         parts.append(part)
