@@ -245,26 +245,31 @@ class _Located:
         view = memoryview(buf)
         into, place = memoryview(scratch), 0
         for size, pieces in blocks.by_size.items():
-            dtype = _record_dtype(size)
-            runs = [(offset + k * spacing, count, first + k * step)
-                    for offset, count, repeats, spacing, first, step in pieces
-                    for k in range(repeats)]
-            if len(runs) == 1:
-                records = np.frombuffer(buf, dtype, runs[0][1], runs[0][0])
+            if len(pieces) == 1 and pieces[0][2] == 1:  # one run: viewed where it is
+                records = np.frombuffer(buf, _record_dtype(size), pieces[0][1], pieces[0][0])
             else:
-                start = place
-                for o, c, _ in runs:
-                    into[place:place + size * c] = view[o:o + size * c]
-                    place += size * c
-                records = np.frombuffer(scratch, dtype, (place - start) // size, start)
+                start, raw = place, np.dtype(f"V{size}")  # raw: numpy would repack fields
+                for offset, count, repeats, spacing, _, _ in pieces:
+                    if repeats > 1 and count * size < 4096:  # short rows: one numpy copy
+                        np.frombuffer(scratch, raw, repeats * count, place).reshape(
+                            repeats, count)[...] = np.ndarray(
+                            (repeats, count), raw, buf, offset, (spacing, size))
+                        place += repeats * count * size
+                        continue
+                    for k in range(repeats):  # long rows: memcpy each
+                        row = offset + k * spacing
+                        into[place:place + size * count] = view[row:row + size * count]
+                        place += size * count
+                records = np.frombuffer(scratch, _record_dtype(size), (place - start) // size,
+                                        start)
             if ((records["opcode"] != OP_MESSAGE).any()
                     or (records["length"] != size - 9).any()):
                 raise _NotRunsError
             ordinals = None
             if not whole:  # each record's place in the chunk
-                counts = np.array([c for _, c, _ in runs])
-                shift = np.array([f for _, _, f in runs]) - (np.cumsum(counts) - counts)
-                ordinals = np.arange(len(records)) + np.repeat(shift, counts)
+                ordinals = np.concatenate([
+                    ((first + step * np.arange(repeats))[:, None] + np.arange(count)).ravel()
+                    for _, count, repeats, _, first, step in pieces])
             self.groups.append((records, ordinals))
 
 
