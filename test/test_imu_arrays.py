@@ -14,7 +14,13 @@ import numpy as np
 import pytest
 
 from cable_gallop_ros import cli, config
-from cable_gallop_ros.bag.encoding import IMU_TYPE, encode_float64, encode_imu
+from cable_gallop_ros.bag.encoding import (
+    IMU_TYPE,
+    encode_float32,
+    encode_float64,
+    encode_imu,
+    encode_wrench_stamped,
+)
 from cable_gallop_ros.bag.writing import BagWriter
 from cable_gallop_ros.errors import InputError
 from cable_gallop_ros.vibration.simulate import SimulationResult
@@ -291,3 +297,106 @@ def test_a_rosbag2_folder_of_split_files_reads_alike(odd, tmp_path):
     assert len(bag.report.files) == 2 and bag.report.non_monotonic > 0  # b after a
     for topic, (stamps, _, _) in stream.accel.items():
         assert np.array_equal(bag.accel[topic][0], stamps)
+
+
+def mixed_bag(path: Path, seconds: float = 12.0) -> dict[str, int]:
+    """Uncompressed 64 KiB chunks holding every kind of record the bulk path meets:
+    two accelerometers of different record sizes interleaved at 100 Hz (runs of one
+    record each), 1 Hz wind as Float64 and Float32 (a signalling nan, a big-endian and
+    a cut payload among them), a 10 Hz load cell (handed on one at a time), a log time
+    past 2^63 ns, one earlier than the one before and a cut Imu payload, all in the
+    middle of chunks. Returns the channel ids."""
+    import struct
+
+    rate = 100
+    with BagWriter(path, create="replace", chunk_size=64 * 1024, compression="none") as bag:
+        ids = {"speed": bag.channel("/wind/speed", "std_msgs/msg/Float64", "sensor"),
+               "direction": bag.channel("/wind/direction", "std_msgs/msg/Float32",
+                                        "sensor"),
+               "force": bag.channel("/seed_2c/force", "geometry_msgs/msg/WrenchStamped",
+                                    "sensor"),
+               "a": bag.channel("/a/accel", IMU_TYPE, "sensor"),
+               "b": bag.channel("/b/accel", IMU_TYPE, "sensor")}
+        rng = np.random.default_rng(11)
+        for k in range(int(seconds * rate)):
+            t = T0 + k * NS // rate
+            if k % rate == 0:
+                speed = encode_float64(6.0 + 0.01 * k)
+                direction = encode_float32(40.0 + 0.001 * k)
+                if k == 3 * rate:
+                    direction = b"\0\x01\0\0" + struct.pack("<I", 0x7F800001)  # sNaN
+                elif k == 5 * rate:
+                    speed = b"\0\0\0\0" + struct.pack(">d", 7.25)  # big endian
+                elif k == 7 * rate:
+                    speed = speed[:9]  # too short: undecodable
+                bag.write(ids["speed"], t, speed)
+                bag.write(ids["direction"], t, direction)
+            if k % 10 == 5:
+                bag.write(ids["force"], t, encode_wrench_stamped(t, "cell", (0.0, 0.0, 1e6)))
+            a = encode_imu(t, "imu_a", rng.normal(0.0, 1.0, 3), 1e-4)
+            b = encode_imu(t, "the_second_sensor", rng.normal(0.0, 1.0, 3), 1e-4)
+            log_a = t
+            if k == 250:
+                log_a = 1 << 63  # far future: skipped and counted
+            elif k == 420:
+                log_a = t - NS  # earlier than the one before
+            elif k == 611:
+                a = a[:-3]  # cut: undecodable, and a record of its own size
+            bag.write(ids["a"], log_a, a)
+            bag.write(ids["b"], t, b)
+    return ids
+
+
+def chunks_of(data: bytes) -> list[int]:
+    """File offsets of the chunk records of an MCAP file."""
+    out, offset = [], 8
+    while data[offset] != 0x02:
+        if data[offset] == 0x06:
+            out.append(offset)
+        offset += 9 + int.from_bytes(data[offset + 1:offset + 9], "little")
+    return out
+
+
+def patched(path: Path, out: Path, chunk: int, record: int, change) -> Path:
+    """``path`` with record ``record`` of an uncompressed chunk changed in place by
+    ``change(bytearray, offset of the record)`` and that chunk's CRC cleared (not
+    checked), so the damage reaches the record parsers rather than the CRC."""
+    data = bytearray(path.read_bytes())
+    start = chunks_of(bytes(data))[chunk] + 9
+    data[start + 24:start + 28] = bytes(4)  # uncompressed CRC 0: not checked
+    assert data[start + 28:start + 32] == bytes(4)  # compression "" (none)
+    offset = start + 40  # the records, after their length
+    for _ in range(record):
+        offset += 9 + int.from_bytes(data[offset + 1:offset + 9], "little")
+    change(data, offset)
+    out.write_bytes(bytes(data))
+    return out
+
+
+def test_a_chunk_of_every_kind_of_record_reads_alike(tmp_path):
+    """The bulk path against the streaming one where a chunk mixes record sizes,
+    types, losses and damage; and the same loss under either reader when a record in
+    the middle of a chunk is damaged: its channel undefined, its length or its opcode
+    changed."""
+    path = tmp_path / "mixed.mcap"
+    ids = mixed_bag(path)
+    bag = both(path)
+    report = bag.report
+    assert report.far_future == 1 and report.non_monotonic == 1 and not report.bad_chunks
+    assert bag.undecodable == 2  # the cut Imu and the cut speed
+    assert list(bag.accel) == ["/a/accel", "/b/accel"]
+    assert len(bag.accel["/a/accel"][0]) == 1200 - 2 and len(bag.accel["/b/accel"][0]) == 1200
+    assert bag.scalars["/wind/speed"][1][5] == 7.25
+    assert np.isnan(bag.scalars["/wind/direction"][1][3])
+    assert len(bag.forces["/seed_2c/force"][0]) == 120
+    middle = len(chunks_of(path.read_bytes())) // 2
+    orphan = patched(path, tmp_path / "orphan.mcap", middle, 101,
+                     lambda d, o: d.__setitem__(slice(o + 9, o + 11), (999).to_bytes(2, "little")))
+    assert both(orphan).report.orphaned == 1
+    longer = patched(path, tmp_path / "longer.mcap", middle, 77,
+                     lambda d, o: d.__setitem__(o + 1, d[o + 1] + 1))
+    assert both(longer).report.losses()
+    opcode = patched(path, tmp_path / "opcode.mcap", middle, 55,
+                     lambda d, o: d.__setitem__(o, 0x04))  # read as a channel record
+    assert both(opcode).report.losses()
+    assert ids["a"] != 999 and ids["b"] != 999

@@ -184,12 +184,13 @@ class ChunkConsumer:
     and :meth:`_single`; :meth:`_define` says what a channel is to the reader."""
 
     scan: FileScan
-    code: np.ndarray  # per channel id: the reader's code, _UNKNOWN before its definition
+    code: np.ndarray  # per channel id: the reader's code, UNKNOWN before its definition
+    UNKNOWN = _UNKNOWN
 
     def start(self, scan: FileScan) -> None:
         """Read the file of ``scan`` next (channel ids are the file's own)."""
         self.scan = scan
-        self.code[:] = _UNKNOWN
+        self.code[:] = self.UNKNOWN
         for channel_id, (topic, type_name) in scan.channels.items():
             self._define(channel_id, topic, type_name)
 

@@ -362,6 +362,8 @@ def _in_order(pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
 class _ImuReader(ChunkConsumer):
     """State of one bulk read: channel codes, the report and the series per topic."""
 
+    UNKNOWN = _UNKNOWN
+
     def __init__(self, report: ReadReport, other: Callable[[BagMessage], None],
                  scalars: bool) -> None:
         self.report, self.other, self.scalars = report, other, scalars
@@ -508,7 +510,7 @@ class _ImuReader(ChunkConsumer):
                 far = known & (log_time >= np.uint64(FAR_FUTURE_NS))
                 report.far_future += int(np.count_nonzero(far))
                 keep = known & ~far  # far ones dropped before the cast: int64 would wrap
-                records, ordinals, code = records[keep], ordinals[keep], code[keep]
+                records, ordinals, code = _some(records, keep), ordinals[keep], code[keep]
                 log_time = records["log_time"]
                 if not len(records):
                     continue
@@ -519,10 +521,11 @@ class _ImuReader(ChunkConsumer):
                 continue
             kinds = code >= 0
             if kinds.any():
-                self._imu_group(records[kinds], ordinals[kinds], code[kinds], imu, firsts)
+                self._imu_group(_some(records, kinds), ordinals[kinds], code[kinds], imu,
+                                firsts)
             kinds = code == _SCALAR
             if kinds.any():
-                self._scalar_group(records[kinds], ordinals[kinds], times[kinds], scalar,
+                self._scalar_group(_some(records, kinds), ordinals[kinds], times[kinds], scalar,
                                    firsts)
             for k in np.flatnonzero(code == _OTHER).tolist():
                 topic, type_name = self.scan.channels[int(records["channel"][k])]
@@ -634,11 +637,13 @@ class _ImuReader(ChunkConsumer):
                 if data < 4 + size or not mine.any():
                     continue  # too short for the type: not decoded
                 if mine.all() and little.all():
-                    values, ok = records[f"le{size}"].astype(float), mine
+                    with np.errstate(invalid="ignore"):  # a signalling nan, as struct does
+                        values, ok = records[f"le{size}"].astype(float), mine
                     break
                 ok_le, ok_be = mine & little, mine & big
-                values[ok_le] = records[f"le{size}"][ok_le]
-                values[ok_be] = records[f"be{size}"][ok_be]
+                with np.errstate(invalid="ignore"):
+                    values[ok_le] = records[f"le{size}"][ok_le]
+                    values[ok_be] = records[f"be{size}"][ok_be]
                 ok = ok | ok_le | ok_be
         self.undecodable += len(ok) - int(np.count_nonzero(ok))
         topic = self.scalar_code[channel]
@@ -658,6 +663,12 @@ class _ImuReader(ChunkConsumer):
         scalars = {topic: self.scalar_series[self.scalar_index[topic]].take()
                    for topic in self.scalar_order}
         return ImuArrays(stamps, acceleration, dict(self.frames), self.undecodable, scalars)
+
+
+def _some(records: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The records where ``mask`` holds, whole: numpy copies a structured array field by
+    field, and the bytes no field names (a frame_id, the doubles) would be lost."""
+    return records.view(f"V{records.dtype.itemsize}")[mask].view(records.dtype)
 
 
 def _payload(run: np.ndarray, k: int) -> bytes:
