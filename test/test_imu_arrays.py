@@ -400,3 +400,19 @@ def test_a_chunk_of_every_kind_of_record_reads_alike(tmp_path):
                      lambda d, o: d.__setitem__(o, 0x04))  # read as a channel record
     assert both(opcode).report.losses()
     assert ids["a"] != 999 and ids["b"] != 999
+
+
+def test_a_skipped_record_inside_a_run_leaves_the_others_whole(tmp_path):
+    """One accelerometer, one log time past 2^63 ns in the middle of its run: the reader of
+    runs before this one picked the others out field by field and lost their frame_id
+    and doubles (wrong accelerations, silently)."""
+    path = tmp_path / "far.mcap"
+    rng = np.random.default_rng(1)
+    with BagWriter(path, create="replace") as bag:
+        channel = bag.channel("/s/accel", IMU_TYPE, "sensor")
+        for k in range(2000):
+            t = T0 + k * NS // 100
+            bag.write(channel, (1 << 63) if k == 1000 else t,
+                      encode_imu(t, "accelerometer", rng.normal(size=3), 1e-4))
+    bag = both(path)
+    assert bag.report.far_future == 1 and bag.accel["/s/accel"][1].shape == (3, 1999)
