@@ -6,7 +6,9 @@ arrays, a whole chunk at a time.
 chunk is the unit of work. :func:`_locate` follows the chain of its records as *runs*
 (consecutive message records of one size), probing only where a run is expected to end
 (the run before of that size says where: a 100 Hz accelerometer beside a 1 Hz wind
-gives runs of 100 and 2, over and over). The runs of each record size are then joined
+gives runs of 100 and 2, over and over); once the last runs repeat a pattern, the
+pattern is taken for as long as the head of each run it predicts is there. The runs of
+each record size (in a reused buffer) are then joined
 into one structured numpy array, and every record head in it is checked (opcode and
 length: the chain is then exactly the file's). An Imu's CDR has a fixed layout once its
 frame_id's length is known (header stamp sec/nanosec, frame_id, then 37 doubles
@@ -15,9 +17,10 @@ frame_id's length is known (header stamp sec/nanosec, frame_id, then 37 doubles
 Float64/Float32 likewise. A record whose layout differs (another frame_id length,
 big-endian CDR, a damaged payload) goes through :func:`.encoding.decode_imu` (or
 :func:`.encoding.decode_scalar`), so a payload gives the same numbers, or is refused,
-exactly as on the streaming path. A chunk that is not all message records (channel and
-schema records, a damaged framing) is read record by record, as
-:func:`.reading.read_bag` reads it, so the same damage gives the same losses.
+exactly as on the streaming path. Schema and channel records inside a chunk are parsed
+where they stand, as :func:`.reading.read_bag` parses them (the message records around
+them still in bulk); a chunk whose chain does not hold is read record by record, so the
+same damage gives the same losses.
 
 Messages of every other type are handed to the caller one at a time, in file order.
 The walk over the file's records is :class:`.reading.FileScan`'s, so the same damage
