@@ -152,10 +152,13 @@ def _chunk_payload(chunk) -> bytes:
 
 
 def _read_bounded(read, limit: int) -> bytes:
-    """Up to ``limit`` bytes from ``read(size)`` (which may return less than asked)."""
+    """Up to ``limit`` bytes from ``read(size)`` (which may return less than asked).
+
+    A chunk as writers make them (1-4 MiB) comes in one read, and the join then returns
+    it as it is: no second copy, no second allocation of its size."""
     parts, total = [], 0
     while total < limit:
-        part = read(min(limit - total, 1 << 20))
+        part = read(min(limit - total, 1 << 24))
         if not part:
             break
         parts.append(part)
@@ -180,14 +183,16 @@ def _string_map_at(buf: bytes, offset: int) -> dict[str, str]:
 
 
 
-def chunk_records(buf: bytes):
-    """(opcode, parsed) for the schema, channel and message records of a chunk payload.
+def chunk_records(buf: bytes, start: int = 0, stop: int | None = None):
+    """(opcode, parsed) for the schema, channel and message records of a chunk payload
+    (those that begin in [``start``, ``stop``): a record boundary, and the end).
 
     Parsed by hand with struct rather than with mcap's record classes: this is the
     replay's hot loop, and the generic reader is several times slower per message.
     """
-    offset, end = 0, len(buf)
-    while offset < end:
+    offset, end = start, len(buf)
+    stop = end if stop is None else stop
+    while offset < stop:
         opcode, length = RECORD_HEAD.unpack_from(buf, offset)
         body = offset + 9
         offset = body + length
