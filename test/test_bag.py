@@ -985,11 +985,11 @@ BUNDLED = [BAGS / f"{name}.mcap" for name in sorted(BAG_PRESETS)]  # the wind ba
 
 
 def test_bundled_bags_are_small():
-    from cable_gallop_ros.vibration_bags import VIBRATION_PRESETS
+    from cable_gallop_ros.vibration_bags import UNBUNDLED_PRESETS, VIBRATION_PRESETS
 
     every = sorted(BAGS.glob("*.mcap"))
     assert {p.stem for p in every} == set(BAG_PRESETS) | {
-        f"vibration_{name}" for name in VIBRATION_PRESETS}
+        f"vibration_{name}" for name in VIBRATION_PRESETS.keys() - UNBUNDLED_PRESETS}
     sizes = {p.name: p.stat().st_size for p in every}
     # Under 2 MB each but the onset bag (a day of 1 Hz samples, 4.5 MB: the damping
     # trend needs the hours, doc/vibration.md).
