@@ -911,7 +911,7 @@ def test_a_speed_resolved_by_a_later_input_is_recorded_before_that_input(
                  RosParameter("stays.a.accelerometer.topic", value="a/accel")]
     monitor = node_module.GallopMonitorNode(namespace=namespace, parameter_overrides=overrides)
     speed_topic, direction_topic = monitor._speed_topic, monitor._direction_topic
-    (sensor, _), = monitor._sensor_subscriptions
+    (sensor, subscription), = monitor._sensor_subscriptions
     try:
         monitor._handle(direction_topic, encode_float64(DIRECTION), {})
         monitor._handle(speed_topic, encode_float64(SPEED), {})  # waits: no direction of its time
@@ -919,7 +919,7 @@ def test_a_speed_resolved_by_a_later_input_is_recorded_before_that_input(
         monitor._handle(direction_topic, encode_float64(DIRECTION), {})  # resolves it
         assert monitor.monitor.stats.pairs == 1
         monitor._handle(speed_topic, encode_float64(SPEED + 1.0), {})
-        monitor._handle_sensor(sensor, b"\x00\x01\x00\x00")  # resolves it; undecodable
+        monitor._handle_sensor(sensor, b"\x00\x01\x00\x00", {}, subscription)  # resolves it
         assert monitor.monitor.stats.pairs == 2 and sensor.malformed == 1
     finally:
         monitor.destroy_node()
