@@ -219,3 +219,17 @@ def test_an_absurdly_long_aero_path_is_shortened_in_the_message(tmp_path):
     with pytest.raises(yaml_fields.ConfigError, match="cannot read aerodynamic data file") as info:
         config.load_cable(path)
     assert str(path) in str(info.value) and len(str(info.value)) < 600
+
+
+def test_a_long_unknown_mode_label_is_one_short_line():
+    """Found by the property test above: an unknown label of 1854 characters made a
+    message of 2001; the label is cut to its start and its length."""
+    from cable_gallop_ros.errors import InputError
+    from cable_gallop_ros.mechanics.galerkin import parse_mode_labels
+
+    with pytest.raises(InputError) as caught:
+        parse_mode_labels("x" * 1854)
+    assert len(str(caught.value)) < 200 and "1854 characters" in str(caught.value)
+    with pytest.raises(InputError) as caught:
+        parse_mode_labels(",".join(["v1"] * 5000))
+    assert len(str(caught.value)) < 200 and "duplicate mode label v1" in str(caught.value)

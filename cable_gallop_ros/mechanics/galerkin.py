@@ -42,12 +42,18 @@ def parse_mode_labels(text: str | list[str]) -> list[str]:
         raise InputError("empty mode selection; give labels such as v1,v2,w1,w2")
     for label in labels:
         if not _LABEL.match(label):
+            shown = repr(label) if len(label) <= 40 else (
+                f"{label[:30]!r}... ({len(label)} characters)")  # one short line, always
             raise InputError(
-                f"unknown mode label {label!r}: use v1, v2, ... (in plane) or w1, w2, ... "
+                f"unknown mode label {shown}: use v1, v2, ... (in plane) or w1, w2, ... "
                 "(out of plane)"
             )
-    if len(set(labels)) != len(labels):
-        raise InputError(f"duplicate mode label in {','.join(labels)}")
+    seen: set[str] = set()
+    for label in labels:
+        if label in seen:
+            raise InputError(f"duplicate mode label {label} in the selection of "
+                             f"{len(labels)} modes")
+        seen.add(label)
     return labels
 
 
