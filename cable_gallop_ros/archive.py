@@ -147,7 +147,7 @@ def replay_one(bag: str | Path, setup: ReplaySetup, options: ReplayOptions = Rep
     except (BagError, OSError) as exc:
         missing = isinstance(exc, (BagMissingError, OSError))
         return BagResult(str(bag), {}, None, time.perf_counter() - started,
-                         _size_or_zero(bag), error=str(exc) or type(exc).__name__,
+                         size_or_zero(bag), error=str(exc) or type(exc).__name__,
                          missing=missing, worker=_worker_name() if missing else "")
     return BagResult(str(bag), summary.to_json(), accumulator.table,
                      time.perf_counter() - started, size, health=summary.health_windows)
@@ -163,7 +163,7 @@ def _worker_name() -> str:
         return f"{socket.gethostname()} pid {os.getpid()}"
 
 
-def _size_or_zero(bag: str | Path) -> int:
+def size_or_zero(bag: str | Path) -> int:
     """The bag's size [bytes], 0 when it cannot be measured (it is gone)."""
     try:
         return bag_size(bag)
@@ -245,7 +245,7 @@ def replay_archive(bags: list[Path], setup: ReplaySetup,
     if options.csv_path or options.mcap_path:
         raise ArchiveError("an archive is replayed without --csv or --mcap (they take one "
                            "bag)")
-    total = sum(_size_or_zero(b) for b in bags)
+    total = sum(size_or_zero(b) for b in bags)
     done = [0, 0]
 
     def finished(bag: str, result: BagResult) -> BagResult:

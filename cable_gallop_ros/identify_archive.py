@@ -14,9 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from .archive import MAX_JOBS, ArchiveError, map_bags
+from .archive import MAX_JOBS, ArchiveError, map_bags, size_or_zero
 from .archive_health import HealthSeries, series_text
-from .bag.reading import bag_size
 from .errors import UserError
 from .files import printable
 from .monitor import NS_PER_S
@@ -63,7 +62,7 @@ def identify_archive(bags: list[Path], design, options: dict, jobs: int = 1,
     Raises:
         ArchiveError: no bag could be identified at all.
     """
-    sizes = {str(b): _size(b) for b in bags}
+    sizes = {str(b): size_or_zero(b) for b in bags}
     total = sum(sizes.values())
     done = [0]
 
@@ -99,13 +98,6 @@ def identify_archive(bags: list[Path], design, options: dict, jobs: int = 1,
         merged["stays"].setdefault(one["stay"], HealthSeries()).extend(one["windows"])
     merged["stays"] = {name: s.to_json() for name, s in merged["stays"].items()}
     return merged
-
-
-def _size(bag: Path) -> int:
-    try:
-        return bag_size(bag)
-    except (UserError, OSError):
-        return 0
 
 
 def archive_identify_text(merged: dict) -> str:

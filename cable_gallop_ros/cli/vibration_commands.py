@@ -81,6 +81,16 @@ def axis_map_of(text: str | None) -> tuple[str, ...] | None:
     return items
 
 
+def identify_options(args: argparse.Namespace) -> dict:
+    """identify_bag's keyword arguments from identify's options (one bag or many)."""
+    return {"stay": args.stay, "position": args.position,
+            "axis_map": axis_map_of(args.axis_map), "window": args.window,
+            "step": args.step, "output_rate": args.output_rate,
+            "speed_topic": args.speed_topic, "direction_topic": args.direction_topic,
+            "load_cell_topic": args.load_cell_topic,
+            "load_cell_anchorage": args.load_cell_anchorage, "engine": args.engine}
+
+
 #: identify's figures (--figures): the last only with --design-speed.
 FIGURES = ("vibration_damping", "vibration_timeline", "vibration_reserve")
 
@@ -106,13 +116,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     design = design_of(args)
     if args.design_speed is not None and design is not None:
         require_uniform_wind(design.wind, "identify --design-speed (the damping demand)")
-    result = identify_bag(args.bag, design, stay=args.stay, position=args.position,
-                          axis_map=axis_map_of(args.axis_map), window=args.window,
-                          step=args.step, output_rate=args.output_rate,
-                          speed_topic=args.speed_topic, direction_topic=args.direction_topic,
-                          load_cell_topic=args.load_cell_topic,
-                          load_cell_anchorage=args.load_cell_anchorage,
-                          progress=progress_printer("identify"), engine=args.engine,
+    result = identify_bag(args.bag, design, **identify_options(args),
+                          progress=progress_printer("identify"),
                           # every window's demand (~50 ms each) only for the reserve figure
                           design_speed=(args.design_speed or 0.0) if args.figures else 0.0)
     if args.retuned_cable:
@@ -154,13 +159,8 @@ def _identify_many(args: argparse.Namespace, bags) -> int:
             raise CommandLineError(f"{option} takes one bag; {len(bags)} were given")
     check_outputs({}, [*(f for bag in bags for f in bag_files(bag)),
                        *(resolve_path(p) for p in (args.cable, args.model) if p)])
-    options = {"stay": args.stay, "position": args.position,
-               "axis_map": axis_map_of(args.axis_map), "window": args.window,
-               "step": args.step, "output_rate": args.output_rate,
-               "speed_topic": args.speed_topic, "direction_topic": args.direction_topic,
-               "load_cell_topic": args.load_cell_topic,
-               "load_cell_anchorage": args.load_cell_anchorage, "engine": args.engine}
-    merged = identify_archive(bags, design_of(args), options, args.jobs, args.scheduler,
+    merged = identify_archive(bags, design_of(args), identify_options(args), args.jobs,
+                              args.scheduler,
                               archive_progress_printer("identify"))
     if args.json:
         emit_json(merged)
