@@ -35,6 +35,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_node import _cpu_seconds, _spread, _start, _stop  # noqa: E402
 
+from cable_gallop_ros.node_publishing import EAGER_STAYS  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 COUNT_TOPIC = "/baseline/count"
 
@@ -94,6 +96,7 @@ class Feeder:
     def __init__(self, stays: int) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.event_handler import PublisherEventCallbacks
         from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import Imu
         from std_msgs.msg import Float64, String
@@ -103,13 +106,18 @@ class Feeder:
         self.rclpy = rclpy
         self.encode = encode_imu
         self.node = rclpy.create_node("vibration_feeder")
+        # No QoS-event handlers on the feeder's publishers: each is a waitable every
+        # spin of this process would visit (as the monitor's outputs have none), and the
+        # feeder must load the machine as little as the sensors' own computers would.
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self.publishers_of = {
             who: [self.node.create_publisher(Imu, f"{prefix}/accel/stay{k:04d}",
-                                             qos_profile_sensor_data)
+                                             qos_profile_sensor_data, event_callbacks=quiet)
                   for k in range(stays)]
             for who, prefix in (("monitor", ""), ("baseline", "/baseline"))}
         self.received = {"monitor": 0, "baseline": 0}
         self.windows = 0  # analysed by the monitor, over every stay
+        self.lost = 0  # counted by the monitor from the sequence numbers, over every stay
         self.alerts = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.node.create_subscription(Float64, COUNT_TOPIC, self._on_count, 10)
@@ -117,10 +125,12 @@ class Feeder:
                                       _latched())
 
     def _on_diagnostics(self, msg) -> None:
-        windows = [int(kv.value) for status in msg.status if status.name.endswith(" vibration")
-                   for kv in status.values if kv.key == "windows analysed"]
-        if windows:
-            self.windows = sum(windows)
+        vibration = [status for status in msg.status if status.name.endswith(" vibration")]
+        if vibration:
+            self.windows = sum(int(kv.value) for status in vibration for kv in status.values
+                               if kv.key == "windows analysed")
+            self.lost = sum(int(kv.value) for status in vibration for kv in status.values
+                            if kv.key.endswith("lost (sequence gaps)"))
         for status in msg.status:
             if status.name.endswith("input transport"):
                 for kv in status.values:
@@ -138,25 +148,30 @@ class Feeder:
             self.rclpy.spin_once(self.node, timeout_sec=0.05)
         return condition()
 
-    def feed(self, who: str, seconds: float, rate: float) -> int:
-        """Publish one message per topic every 1/rate s for ``seconds``; messages sent."""
+    def feed(self, who: str, seconds: float, rate: float, groups: int = 1) -> int:
+        """Publish one message per topic every 1/rate s for ``seconds``, the topics in
+        ``groups`` groups spread over the period (1: all at once, as from one data
+        logger sampling every channel together); messages sent."""
         publishers = self.publishers_of[who]
-        period = 1.0 / rate
+        shares = [publishers[g::groups] for g in range(groups)]
+        step = 1.0 / (rate * groups)
         sent = 0
         start = time.monotonic()
         tick = start
         k = 0
         while tick - start < seconds:
             stamp = time.time_ns()
-            value = 0.01 * ((k % 50) - 25)
+            value = 0.01 * ((k // groups % 50) - 25)
             data = self.encode(stamp, "imu", (0.1, value, -value), 1e-6)
-            for publisher in publishers:
+            for publisher in shares[k % groups]:
                 publisher.publish(data)
-            sent += len(publishers)
+            sent += len(shares[k % groups])
             k += 1
-            tick += period
-            while (now := time.monotonic()) < tick:
-                self.rclpy.spin_once(self.node, timeout_sec=max(0.0, tick - now))
+            tick += step
+            # The counters' subscriptions once per tick, then sleep to the next tick
+            self.rclpy.spin_once(self.node, timeout_sec=0.0)
+            if (wait := tick - time.monotonic()) > 0:
+                time.sleep(wait)
         return sent
 
 
@@ -185,6 +200,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="per phase")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--window", type=float, default=10800.0, help="analysis window [s]")
+    parser.add_argument("--groups", type=int, default=1,
+                        help="the accelerometers publish in this many groups spread over "
+                        "the sampling period (default 1: all together)")
     parser.add_argument("--baseline", type=int, help=argparse.SUPPRESS)
     args, _ros_args = parser.parse_known_args()
     if args.baseline is not None:
@@ -222,22 +240,37 @@ def main() -> None:
                                + (folder / "monitor.log").read_text()[-2000:])
         every = [p for pair in feeder.publishers_of.values() for p in pair]
         feeder.spin_until(lambda: all(p.get_subscription_count() for p in every), 60.0)
+        # A large fleet's per-stay output topics are created after the node is ready, in
+        # slices (node_publishing.EAGER_STAYS): the steady state starts when all exist.
+        log = folder / "monitor.log"
+        if not feeder.spin_until(lambda: "topics of all" in log.read_text()
+                                 or args.stays <= EAGER_STAYS, 300.0):
+            raise RuntimeError("the monitor did not create its topics: "
+                               + log.read_text()[-2000:])
         feeder.spin_until(lambda: False, 2.0)
         for _ in range(args.rounds):
             row = {}
             for who in ("monitor", "baseline"):
                 feeder.spin_until(lambda: False, 1.5)  # counters of the previous phase
                 received0 = dict(feeder.received)
+                lost0 = feeder.lost
+                own0 = time.process_time()
                 cpu0 = {name: _cpu_seconds(p.pid) for name, p in
                         (("monitor", monitor), ("baseline", baseline))}
                 wall0 = time.monotonic()
-                sent = feeder.feed(who, args.seconds, args.rate)
+                sent = feeder.feed(who, args.seconds, args.rate, args.groups)
                 wall = time.monotonic() - wall0
                 cpu = {name: (_cpu_seconds(p.pid) - cpu0[name]) / wall for name, p in
                        (("monitor", monitor), ("baseline", baseline))}
                 feeder.spin_until(lambda: False, 1.5)  # the counters after the phase
                 handled = (feeder.received[who] - received0[who]) / sent
+                feeder_cores = (time.process_time() - own0) / wall
                 row[who] = {"sent_rate": sent / wall, "cores": cpu[who],
+                            "feeder_cores": feeder_cores,
+                            # the messages the monitor counts as lost (its shedding and
+                            # the middleware's), against all it did not handle
+                            "lost_counted": (feeder.lost - lost0) / sent
+                            if who == "monitor" else float("nan"),
                             "idle_other": cpu["baseline" if who == "monitor" else "monitor"],
                             "handled": handled,
                             # CPU per message handled [us]: the fair comparison when a
@@ -249,7 +282,9 @@ def main() -> None:
                   f"{100 * m['handled']:.1f} % handled); baseline {b['cores']:.3f} cores "
                   f"({b['sent_rate']:.0f} msg/s, {100 * b['handled']:.1f} %); ratio "
                   f"{m['cores'] / b['cores']:.2f}; per message handled "
-                  f"{m['us_per_message']:.1f} / {b['us_per_message']:.1f} us", flush=True)
+                  f"{m['us_per_message']:.1f} / {b['us_per_message']:.1f} us; monitor "
+                  f"counted {100 * m['lost_counted']:.2f} % lost; feeder "
+                  f"{m['feeder_cores']:.2f} cores", flush=True)
         peak = {name: _peak_rss_mb(p.pid) for name, p in
                 (("monitor", monitor), ("baseline", baseline))}
     finally:
@@ -257,7 +292,8 @@ def main() -> None:
         _stop(baseline)
         feeder.node.destroy_node()
         rclpy.try_shutdown()
-    print(f"\n{args.stays} accelerometers at {args.rate:g} Hz, window {args.window:g} s, "
+    print(f"\n{args.stays} accelerometers at {args.rate:g} Hz in {args.groups} group(s), "
+          f"window {args.window:g} s, "
           f"{args.rounds} rounds of {args.seconds:g} s (min / median / max):")
     for who in ("monitor", "baseline"):
         print(f"  {who}: cores {_spread([r[who]['cores'] for r in rows])}, handled "
@@ -270,6 +306,10 @@ def main() -> None:
                    for r in rows]
     print(f"  ratio monitor / baseline: cores {_spread(cores, '{:.2f}')}, CPU per message "
           f"handled {_spread(per_message, '{:.2f}')}")
+    print(f"  lost as counted by the monitor (sequence gaps): "
+          f"{_spread([100 * r['monitor']['lost_counted'] for r in rows], '{:.2f}')} % of "
+          f"those sent; the feeder (this process) "
+          f"{_spread([r['monitor']['feeder_cores'] for r in rows], '{:.2f}')} cores")
     print(f"  windows analysed by the monitor: {feeder.windows}")
     print(f"  peak RSS (VmHWM): monitor {peak['monitor']:.0f} MB, baseline "
           f"{peak['baseline']:.0f} MB (the rings of {args.window:g} s windows are touched as "

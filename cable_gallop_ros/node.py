@@ -39,11 +39,11 @@ from __future__ import annotations
 
 import contextlib
 import difflib
-import functools
 import gc
 import math
 import sys
 import time
+from collections.abc import Iterator
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -66,7 +66,7 @@ from .bag.encoding import decode_scalar, encode_diagnostic_array
 from .errors import UserError
 from .files import printable
 from .monitor import MonitorSettings, WindMonitor, stay_bearings, stay_profiles
-from .node_publishing import NodeOutputs
+from .node_publishing import INTAKE_SLICE_SECONDS, NodeOutputs, SlicedWork
 from .parameters import NODE_NAME, NodeParameters, Parameter, ParameterError
 from .ros_process import ros_process
 from .ros_tools import message_class
@@ -377,20 +377,37 @@ class GallopMonitorNode(Node):
         self._transport[WRONG_TYPE] = len(wrong)
 
     def _input_matched(self, role: str, event) -> None:
+        self._publishers_now(role, event.current_count)
+
+    def _publishers_now(self, key: str, count: int) -> None:
         # Sequence numbers are per publisher and messages do not say whose they are:
         # gaps are counted only while one publisher feeds the topic.
-        if event.current_count != self._input_publishers.get(role, 0):
-            self._input_publishers[role] = event.current_count
-            self._sequence.pop(role, None)
+        if count != self._input_publishers.get(key, 0):
+            self._input_publishers[key] = count
+            self._sequence.pop(key, None)
+
+    def _poll_sensor_publishers(self) -> None:
+        """The publisher count of each sensor input, from the graph (what the wind
+        inputs learn from their matched events). A publisher restarted between two polls
+        is caught by its sequence numbers starting again (:meth:`_sequence_gap`)."""
+        for entry, subscription in self._sensor_subscriptions:
+            self._publishers_now(entry.key, subscription.get_publisher_count())
 
     def _input_lost(self, event) -> None:
         self._transport[LOST_REPORTED] += event.total_count_change
         self._last_loss_ns = time.monotonic_ns()
 
     def destroy_node(self) -> None:
+        if getattr(self, "_worker", None) is not None:  # what the sensors sent until now
+            self._intake.finish()
+            for _ in self._sensor_intake():
+                pass
         self._stop_health()
+        if getattr(self, "_sensor_node", None) is not None:
+            self._sensor_node.destroy_node()
+            self._sensor_node = None
         self.session.flush()  # a speed still waiting for its direction, as a replay ends
-        self.outputs.finish_work()
+        self.outputs.work.finish()
         if self._recorder is not None:
             self._recorder.close()
         super().destroy_node()
@@ -410,24 +427,40 @@ class GallopMonitorNode(Node):
                          reliability=qos_profile_sensor_data.reliability,
                          durability=qos_profile_sensor_data.durability,
                          history=qos_profile_sensor_data.history)
+        # The sensor inputs are taken from their queues by the node itself, all together
+        # every sensor_poll_period (:meth:`_take_sensor_messages`): hundreds of them in
+        # the executor's wait set would cost every executor turn a visit to each, and a
+        # turn per message. So they belong to a second node that no executor spins
+        # (<name>_sensors in the graph), on the topic names this node resolves (its
+        # namespace and remappings). They have no QoS-event handlers and need none: a
+        # best-effort, volatile subscription is compatible with every publisher; lost
+        # samples are counted from the sequence numbers (:meth:`_sequence_gap`), with the
+        # publisher count polled on the steady timer (:meth:`_poll_sensor_publishers`).
+        self._sensor_node = Node(
+            f"{self.get_name()}_sensors", namespace=self.get_namespace(),
+            context=self.context, use_global_arguments=False, enable_rosout=False,
+            start_parameter_services=False, parameter_overrides=[
+                RosParameter("start_type_description_service", value=False)])
         for entry in self._health.inputs:
             self._transport.setdefault(entry.kind.received, 0)
             kind = message_class(entry.kind.message_type)
             try:
-                subscription = self.create_subscription(
-                    kind, entry.topic, functools.partial(self._on_sensor, entry), qos,
+                subscription = self._sensor_node.create_subscription(
+                    kind, self.resolve_topic_name(entry.topic), _never_called, qos,
                     raw=True, event_callbacks=SubscriptionEventCallbacks(
-                        incompatible_qos=self._incompatible_input_qos,
-                        message_lost=self._input_lost,
-                        matched=functools.partial(self._input_matched, entry.key),
                         use_default_callbacks=False))
-            except (InvalidTopicNameException, ValueError) as exc:
+            except (InvalidTopicNameException, ValueError, RuntimeError) as exc:
+                reason = str(exc).splitlines()[0].split(", at ")[0]
                 raise ParameterError(f"stays.{entry.name}.{entry.sensor}.topic = "
                                      f"{entry.topic!r} is not a valid topic name: "
-                                     f"{str(exc).splitlines()[0]}") from None
+                                     f"{reason}") from None
             self._sensor_subscriptions.append((entry, subscription))
             self._sensor_subscription[entry.key] = subscription
             self._sensor_topics[entry.key] = subscription.topic_name
+        self._intake = SlicedWork(self, INTAKE_SLICE_SECONDS)
+        self._intake_running = False
+        self.create_timer(p["sensor_poll_period"], self._take_sensor_messages,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Windows go to one worker thread, in the order they were cut; results come back
         # through a guard condition: published, recorded and levelled on the executor
         # thread, like everything else.
@@ -485,19 +518,30 @@ class GallopMonitorNode(Node):
         if failures:
             self.get_logger().error("\n".join(failures))
 
-    def _on_sensor(self, entry, data: bytes, info: dict) -> None:
-        """A sensor message, then every one already queued on the sensor inputs: under
-        load the executor pays its wait-set cost once per callback, and 20 000 messages
-        per second must not mean 20 000 of them."""
-        self._handle_sensor(entry, data, info, self._sensor_subscription[entry.key])
-        for other, subscription in self._sensor_subscriptions:
-            with subscription.handle:
-                while (taken := subscription.handle.take_message(subscription.msg_type,
-                                                                 True)):
-                    self._handle_sensor(other, taken[0], taken[1], subscription)
+    def _take_sensor_messages(self) -> None:
+        """Every sensor_poll_period: the messages queued on the sensor inputs, taken in
+        slices between the other callbacks (a wind input waits one slice at most). A
+        turn still running when the next is due is not doubled."""
+        if not self._intake_running:
+            self._intake_running = True
+            self._intake.queue(self._sensor_intake())
 
-    def _handle_sensor(self, entry, data: bytes, info: dict, subscription) -> None:
-        entry.lost += self._sequence_gap(entry.key, info, subscription)
+    def _sensor_intake(self) -> Iterator[None]:
+        """Each sensor input's queue in turn, a message per step, until empty."""
+        try:
+            for entry, subscription in self._sensor_subscriptions:
+                key, kind = entry.key, subscription.msg_type
+                with subscription.handle:
+                    take = subscription.handle.take_message
+                    while (taken := take(kind, True)):
+                        self._handle_sensor(entry, key, taken[0], taken[1], subscription)
+                        yield
+        finally:
+            self._intake_running = False
+
+    def _handle_sensor(self, entry, key: str, data: bytes, info: dict, subscription) -> None:
+        """One message of the sensor ``entry`` (its key ``<stay>/<sensor>``)."""
+        entry.lost += self._sequence_gap(key, info, subscription)
         kind = entry.kind
         self._transport[kind.received] += 1
         t_ns = self._now_ns()
@@ -508,7 +552,7 @@ class GallopMonitorNode(Node):
         # later input (the recording stays in log-time order).
         self.session.resolve(t_ns)
         if self._recorder is not None:
-            self._recorder.record_input(self._sensor_topics[entry.key], kind.message_type,
+            self._recorder.record_input(self._sensor_topics[key], kind.message_type,
                                         data, t_ns)
         try:
             sample = kind.decode(data)
@@ -519,13 +563,14 @@ class GallopMonitorNode(Node):
         if job is not None:
             if self._worker.submit(entry, job, t_ns):  # a full queue drops it, counted
                 slot = None if self._recorder is None else self._recorder.reserve_window(t_ns)
-                self._in_flight[(entry.key, t_ns)] = [self._health.fleet_due(entry, t_ns),
-                                                      slot]
+                self._in_flight[(key, t_ns)] = [self._health.fleet_due(entry, t_ns), slot]
 
     # -- inputs -------------------------------------------------------------
 
     def _now_ns(self) -> int:
-        now = self.get_clock().now().nanoseconds
+        # Off sim time the node's ROS clock is the system clock: read directly, without
+        # the Time object rclpy makes (a sixth of the cost of an accelerometer sample).
+        now = self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
         if now < self._clock_high:
             self._clock_jumps += 1
             self._clock_jump_ns = self._clock_high - now
@@ -626,6 +671,7 @@ class GallopMonitorNode(Node):
     def _on_steady_timer(self) -> None:
         """The node's own statuses (transport, recorder, clock), on the steady clock."""
         self._check_input_types()
+        self._poll_sensor_publishers()
         statuses = [transport_status(
             self._label, self.session.hardware_id, self._transport,
             self._last_loss_ns is not None
@@ -659,6 +705,11 @@ class GallopMonitorNode(Node):
                 self._clock_jump_ns / 1e9, time.monotonic() - self._clock_jump_at
                 < self.monitor.settings.stale_timeout))
         self.outputs.diagnostics.publish(encode_diagnostic_array(self._now_ns(), statuses))
+
+
+def _never_called(_message) -> None:
+    """The callback of a sensor subscription: its node is never spun, the monitor takes
+    the messages (:meth:`GallopMonitorNode._take_sensor_messages`)."""
 
 
 USAGE = f"""\

@@ -48,12 +48,57 @@ _DONE = object()  # what next() gives for a finished piece of sliced work
 #: Half a millisecond bounds that wait well inside the 5 ms latency goal; shorter slices
 #: would spend more of the sliced work on the executor's own turns (0.1-0.2 ms each).
 SLICE_SECONDS = 0.0005
+#: The sensor intake's slices (:class:`SlicedWork` of its own): 272 accelerometers at
+#: 100 Hz are a third of a core of intake, and in 0.5 ms slices the executor's turns
+#: between them would cost a tenth of a core more; a wind pair waits 2 ms at most.
+INTAKE_SLICE_SECONDS = 0.002
 #: An update of at most this many stays publishes its per-stay topics at once (about
 #: 1 ms); a larger one starts them FLEET_HEAD_START [s, steady clock] after its fleet
 #: message, so that the fleet message reaches its subscribers before the node's burst of
 #: per-stay messages (and their subscribers) compete with them for the cores.
 STAYS_AT_ONCE = 16
 FLEET_HEAD_START = 0.005
+
+
+class SlicedWork:
+    """Work that would hold the node's inputs for long, run in slices of ``slice_seconds``
+    (default SLICE_SECONDS), one executor callback each, in the order it was queued.
+
+    A piece of work is a generator that yields after each small step; a guard condition
+    of ``node`` brings the next slice while any work is left.
+    """
+
+    def __init__(self, node: Node, slice_seconds: float | None = None) -> None:
+        self._queue: collections.deque[Iterator[None]] = collections.deque()
+        self._guard = node.create_guard_condition(self._run)
+        self._slice = SLICE_SECONDS if slice_seconds is None else slice_seconds
+
+    def queue(self, work: Iterator[None]) -> None:
+        """Run ``work`` after the work queued before it; its first slice now if nothing
+        is queued."""
+        self._queue.append(work)
+        if len(self._queue) == 1:
+            self._run()
+
+    @property
+    def pending(self) -> int:
+        """The pieces of work queued and not finished."""
+        return len(self._queue)
+
+    def _run(self) -> None:
+        end = time.perf_counter() + self._slice
+        while self._queue:
+            if next(self._queue[0], _DONE) is _DONE:
+                self._queue.popleft()
+            elif time.perf_counter() >= end:
+                self._guard.trigger()
+                return
+
+    def finish(self) -> None:
+        """Everything queued, now (the node stops: nothing is left undone)."""
+        while self._queue:
+            for _ in self._queue.popleft():
+                pass
 
 
 class NodeOutputs:
@@ -67,6 +112,7 @@ class NodeOutputs:
 
     Attributes:
         diagnostics: the /diagnostics publisher (the node's own statuses go out on it too).
+        work: the outputs' sliced work (the per-stay topics, /diagnostics), in order.
     """
 
     def __init__(self, node: Node, stays: list[StaySpec], health: FleetHealth,
@@ -94,10 +140,7 @@ class NodeOutputs:
         self._created = 0
         # The update whose per-stay values are being published (a newer one replaces it).
         self._pending: Update | None = None
-        # Sliced work (generators yielding after each step), in order; the guard runs
-        # the next slice.
-        self._work: collections.deque[Iterator[None]] = collections.deque()
-        self._work_guard = node.create_guard_condition(self._run_work)
+        self.work = SlicedWork(node)
         self._head_start = node.create_timer(
             FLEET_HEAD_START, self._start_slices, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._head_start.cancel()
@@ -143,11 +186,11 @@ class NodeOutputs:
             if len(update.stays) > STAYS_AT_ONCE:
                 self._head_start.reset()
             else:
-                self._queue_work(self._stay_topics_work())
+                self.work.queue(self._stay_topics_work())
 
     def _start_slices(self) -> None:
         self._head_start.cancel()  # a one-shot: publish_update starts it again
-        self._queue_work(self._stay_topics_work())
+        self.work.queue(self._stay_topics_work())
 
     def _stay_topics_work(self) -> Iterator[None]:
         """Publish the per-stay topics of the pending update, a stay per step (of every
@@ -161,29 +204,6 @@ class NodeOutputs:
             index += 1
             yield
         self._pending = None
-
-    def _queue_work(self, work: Iterator[None]) -> None:
-        """Run ``work`` after the work queued before it, in slices of SLICE_SECONDS; the
-        first slice now if nothing is queued."""
-        self._work.append(work)
-        if len(self._work) == 1:
-            self._run_work()
-
-    def _run_work(self) -> None:
-        """One slice of the queued work; the guard brings the next while any is left."""
-        end = time.perf_counter() + SLICE_SECONDS
-        while self._work:
-            if next(self._work[0], _DONE) is _DONE:
-                self._work.popleft()
-            elif time.perf_counter() >= end:
-                self._work_guard.trigger()
-                return
-
-    def finish_work(self) -> None:
-        """Everything queued, now (the node stops: nothing published is left undone)."""
-        while self._work:
-            for _ in self._work.popleft():
-                pass
 
     def publish_alert(self, text: str, changes: list[LevelChange], t_ns: int) -> None:
         # A log call per change, so that every line of /rosout and the console carries its
@@ -216,7 +236,7 @@ class NodeOutputs:
     def publish_diagnostics(self, array: Sequence[Status], t_ns: int) -> None:
         # Formatted and encoded in slices: a large fleet's array takes tens of ms.
         record = None if self._recorder is None else self._recorder.reserve_diagnostics(t_ns)
-        self._queue_work(self._diagnostics_work(array, t_ns, record))
+        self.work.queue(self._diagnostics_work(array, t_ns, record))
 
     def _diagnostics_work(self, array: Sequence[Status], t_ns: int,
                           record: Callable[[bytes], None] | None) -> Iterator[None]:

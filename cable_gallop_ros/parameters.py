@@ -47,6 +47,10 @@ SCHEMA: tuple[Parameter, ...] = (
     _p("input_queue_depth", int, 50, "history of the best-effort inputs (the sensor-data "
        "default of 5 drops samples when the executor takes messages in batches)",
        low=1, high=10000, read_only=True, section="node"),
+    _p("sensor_poll_period", float, 0.02, "how often the sensor inputs (accelerometers, "
+       "load cells) are taken from their queues, all together; a sensor may publish up to "
+       "input_queue_depth messages in between (50 at 100 Hz: 0.5 s), more are dropped by "
+       "the queue and counted as lost", "s", 0.001, 1.0, read_only=True, section="node"),
     _p("output_rate", float, 2.0, "rate of the per-stay topics and the fleet message "
        "(levels, alerts and /diagnostics react at once whatever it is); 0 = every wind "
        "pair", "Hz", 0.0, 1000.0, read_only=True, section="node"),

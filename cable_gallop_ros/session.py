@@ -127,6 +127,8 @@ class MonitorSession:
         direction of its time is paired now (published as :meth:`on_speed` says). The
         node calls it after each batch of wind messages and before other inputs; the
         replay before other inputs; :meth:`tick` first."""
+        if self.monitor.pairing.pending is None:  # the common case, once per sensor sample
+            return []
         return self._published(self.monitor.resolve(now_ns))
 
     def flush(self) -> list[Update]:

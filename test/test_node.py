@@ -861,7 +861,7 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
         direction.publish(Float64(data=DIRECTION))
         wind.publish(Float64(data=SPEED))
         assert spin_until(lambda: monitor.monitor.stats.pairs == 1)
-        assert spin_until(lambda: not monitor.outputs._work)
+        assert spin_until(lambda: not monitor.outputs.work.pending)
         events.clear()
         t_ns = monitor._now_ns()
         def array_at(stamp_ns: int) -> bytes:
@@ -877,7 +877,7 @@ def test_a_large_fleets_diagnostics_array_goes_out_in_slices_between_the_wind(
         last_ns = monitor._now_ns()
         expected_last = array_at(last_ns)
         session.tick(last_ns)  # still being encoded when the node stops
-        assert monitor.outputs._work
+        assert monitor.outputs.work.pending
     finally:
         monitor.destroy_node()
     report = ReadReport()
@@ -919,7 +919,8 @@ def test_a_speed_resolved_by_a_later_input_is_recorded_before_that_input(
         monitor._handle(direction_topic, encode_float64(DIRECTION), {})  # resolves it
         assert monitor.monitor.stats.pairs == 1
         monitor._handle(speed_topic, encode_float64(SPEED + 1.0), {})
-        monitor._handle_sensor(sensor, b"\x00\x01\x00\x00", {}, subscription)  # resolves it
+        # a malformed sensor message still resolves the waiting speed
+        monitor._handle_sensor(sensor, sensor.key, b"\x00\x01\x00\x00", {}, subscription)
         assert monitor.monitor.stats.pairs == 2 and sensor.malformed == 1
     finally:
         monitor.destroy_node()
