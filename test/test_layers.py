@@ -54,7 +54,7 @@ LAYER_GROUPS: list[tuple[str, list[str]]] = [
         "vibration.tension", "vibration.damping_trend", "vibration.accumulator",
         "vibration.health", "vibration.simulate", "vibration.fleet"]),
     # statuses, the session (what is published, and when), the stays
-    ("session", ["status", "session", "stays"]),
+    ("session", ["status", "diagnostic_groups", "session", "stays"]),
     # bags (MCAP without ROS), the one recorder, the synthetic bags
     ("bags", ["bag.writing", "bag.rosbag2", "bag.qos_overrides", "bag.whole_file", "bag.reading",
               "bag.arrays", "bag.imu_arrays",
