@@ -46,6 +46,7 @@
     direction_topic: wind/direction
     input_type: Float64
     input_queue_depth: 50    # history of the best-effort input subscriptions
+    sensor_poll_period: 0.02 # s, the sensor inputs taken from their queues, all together
     output_rate: 2.0         # Hz, per-stay topics and the fleet message; 0 = every pair
     direction_units: deg
     direction_convention: from
