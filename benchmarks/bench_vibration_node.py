@@ -94,6 +94,9 @@ def _params_file(folder: Path, model: Path, names: list[str], rate: float, windo
         lines += [f"      {name}:", f"        model_file: {model}", "        accelerometer:",
                   f"          topic: /accel/{name}", f"          rate: {rate!r}",
                   f"          window: {window!r}", f"          step: {window!r}",
+                  # a short window analysed at a faster output rate: at least the 64
+                  # samples a window needs (sensors.accelerometer.MIN_WINDOW_SAMPLES)
+                  f"          output_rate: {max(2.0, 64.0 / window)!r}",
                   # windows of a run that loses messages are analysed, not withheld
                   "          rate_tolerance: 0.5", "          max_missing: 0.5"]
     path = folder / f"params_vibration_{index}.yaml"

@@ -20,7 +20,7 @@ BRIDGES = {"Bridge A": "/bridge_a", "Bridge B": "/bridge_b"}
 
 @pytest.fixture(scope="module")
 def ros_env():
-    with rh.private_graph(0) as env:
+    with rh.private_graph(17) as env:
         yield env
 
 

@@ -14,6 +14,7 @@ import math
 import os
 import struct
 import threading
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -71,7 +72,8 @@ def health_messages(path: Path) -> list[tuple[str, int, bytes]]:
     ({"axis_map": "+a1,+a1,+a3"}, "axis_map"),
     ({"axis_map": "x,y,z"}, "axis_map"),
     ({"rate": 2.0, "output_rate": 5.0}, "must not exceed"),
-    ({"window": 8.0, "output_rate": 1.0}, "fewer than 16 samples"),
+    ({"window": 8.0, "output_rate": 1.0}, "fewer than 64 samples"),
+    ({"window": 30.0, "output_rate": 2.0}, "fewer than 64 samples"),
     ({"position": 1.0}, "out of range"),
     ({"rate": "fast"}, "must be a number"),
 ])
@@ -484,6 +486,84 @@ def test_live_node_on_a_played_vibration_bag_and_its_offline_replay_agree_bit_fo
     assert list(read_bag(recording, report)) and report.non_monotonic == 0
     reserve = [decode_fleet(data).data[-1] for _, data in fleet[0]]
     assert math.isnan(reserve[0]) and reserve[-1] < 0.0
+
+
+def test_a_live_node_takes_eight_accelerometers_at_100_hz_and_its_replay_agrees(
+        ros_env, tmp_path):
+    """Eight stays' accelerometers at 100 Hz on the wall clock (800 Imu messages a second,
+    the sensor intake's polled path) for 15 s: every message sent is handled, or counted
+    lost from the sequence numbers (none unexplained), the windows are cut live, and the
+    replay of the node's recording publishes the same health values bit for bit."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float64
+
+    names = [f"S{k}" for k in range(8)]
+    ns = f"/vn{os.getpid()}_100hz"
+    recording = tmp_path / "fast_node.mcap"
+    accelerometer = {"position": 0.2, "axis_map": "+a1,+a2,+a3", "rate": 100.0,
+                     "output_rate": 10.0, "window": 8.0, "step": 2.0}
+    params = rh.write_params(
+        tmp_path / "fast.yaml", record_path=str(recording),
+        stays={name: {"cable_file": CABLE, "accelerometer": accelerometer | {
+            "topic": f"{name}/accel"}} for name in names})
+    node = rh.NodeProcess(rh.node_command(params, ns, {}), ros_env, tmp_path, "fast")
+    probe = rh.Probe("probe_100hz")
+    alerts = rh.record_alerts(probe, ns)
+    diagnostics = probe.record(DiagnosticArray, "/diagnostics", 50)  # the node's own too
+    accels = [probe.node.create_publisher(Imu, f"{ns}/{name}/accel", qos_profile_sensor_data)
+              for name in names]
+    speed = probe.node.create_publisher(Float64, f"{ns}/wind/speed", 10)
+    direction = probe.node.create_publisher(Float64, f"{ns}/wind/direction", 10)
+    samples, period = 1500, 0.01
+    rng = np.random.default_rng(7)
+    try:
+        assert probe.spin_until(lambda: bool(alerts), rh.STARTUP_TIMEOUT), node.output()
+        assert probe.spin_until(lambda: all(p.get_subscription_count() for p in accels),
+                                rh.STARTUP_TIMEOUT), node.output()
+        start_ns, start = time.time_ns(), time.monotonic()
+        for k in range(samples):
+            # header stamps on the sampling grid: the recording tells which were received
+            stamp = start_ns + int(k * period * 1e9)
+            for j, publisher in enumerate(accels):
+                wave = 0.02 * math.sin(2 * math.pi * 0.9 * k * period + j)
+                publisher.publish(encode_imu(stamp, "imu", (
+                    wave + 0.005 * rng.standard_normal(), 0.004 * rng.standard_normal(),
+                    9.81 + 0.004 * rng.standard_normal()), 1e-6))
+            if k % 100 == 0:
+                direction.publish(Float64(data=270.0))
+                speed.publish(Float64(data=10.0))
+            probe.spin_for(max(0.0, start + (k + 1) * period - time.monotonic()))
+        probe.spin_for(2.5)  # a /diagnostics array after the last sample
+    finally:
+        probe.close()
+        rc, _ = node.stop(timeout=rh.HEALTH_STOP_TIMEOUT)
+    assert rc == 0, node.output()
+    received: dict[str, list[int]] = defaultdict(list)
+    for m in read_bag(recording, ReadReport()):
+        if m.topic.endswith("/accel"):
+            received[m.topic.split("/")[-2]].append(
+                round((decode_imu_sample(m.data)[0] - start_ns) / (period * 1e9)))
+    arrays = [deserialize_message(m.data, DiagnosticArray)
+              for m in read_bag(recording, topics={"/diagnostics"})]
+    statuses = {s.name: {kv.key: kv.value for kv in s.values} for a in arrays for s in a.status}
+    for name in names:
+        got = received[name]
+        assert got == sorted(set(got)) and len(got) > 0.9 * samples, (name, len(got))
+        missing_inside = got[-1] - got[0] + 1 - len(got)
+        values = statuses[f"gallop_monitor: {name} vibration"]
+        assert int(values["lost (sequence gaps)"]) == missing_inside, (name, values)
+        assert int(values["accepted samples"]) == len(got)
+    (transport,) = [{kv.key: kv.value for kv in s.values} for a in diagnostics[-2:]
+                    for s in a.status if s.name == "gallop_monitor: input transport"][-1:]
+    assert int(transport["received accelerometer messages"]) == sum(map(len, received.values()))
+    live = health_messages(recording)
+    assert sum(1 for topic, _, _ in live if topic.endswith("/amplitude_ratio")) >= 2 * len(names)
+    replayed = tmp_path / "fast_replay.mcap"
+    replay_health(recording, params, mcap_path=str(replayed))
+    assert health_messages(replayed) == live
 
 
 def recording_ns(messages: dict[str, list]) -> str:

@@ -48,7 +48,7 @@ SCHEMA: tuple[Parameter, ...] = (
     _entry("output_rate", float, 2.0, "rate of the analysed samples (boxcar "
            "bins; at most rate)", "Hz", 0.01, 1000.0),
     _entry("window", float, 10800.0, "analysis window (3 h: see "
-           "doc/vibration.md on window lengths; at least 16 analysed samples)", "s", 8.0,
+           "doc/vibration.md on window lengths; at least 64 analysed samples)", "s", 8.0,
            604800.0),
     _entry("step", float, 600.0, "time between analysis windows", "s", 1.0,
            604800.0),
@@ -87,10 +87,16 @@ def axis_map_problem(text: str, label: str) -> str | None:
     return None
 
 
+#: The fewest analysed samples (window x output_rate) of a window: the shortest stretch
+#: the analysis band-passes (its zero-phase filter pads 27 samples at each end; a window
+#: of 16, once accepted, failed every analysis).
+MIN_WINDOW_SAMPLES = 64
+
+
 def problems(label: str, a: dict) -> list[str]:
     """The problems of one accelerometer's values (``label``: ``stays.<stay>.<prefix>``):
-    its axis map, its output rate against its rate, a window of fewer than 16 analysed
-    samples."""
+    its axis map, its output rate against its rate, a window of fewer than
+    MIN_WINDOW_SAMPLES analysed samples."""
     found = []
     text = axis_map_problem(str(a.get("axis_map", "")), f"{label}axis_map")
     if text:
@@ -98,9 +104,10 @@ def problems(label: str, a: dict) -> list[str]:
     if a["output_rate"] > a["rate"]:
         found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
                      f"{label}rate = {a['rate']!r}")
-    if a["window"] * a["output_rate"] < 16:
-        found.append(f"{label}window = {a['window']!r} s holds fewer than 16 samples "
-                     f"at output_rate {a['output_rate']!r} Hz")
+    if a["window"] * a["output_rate"] < MIN_WINDOW_SAMPLES:
+        found.append(f"{label}window = {a['window']!r} s holds fewer than "
+                     f"{MIN_WINDOW_SAMPLES} samples at output_rate {a['output_rate']!r} Hz "
+                     "(the shortest record the analysis band-passes)")
     return found
 
 

@@ -41,12 +41,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..sensors.accelerometer import MIN_WINDOW_SAMPLES
 from .identify import band_pass, detrended, pieces
 from .stay import StayModel
 
 LEVELS = ("OK", "WARN", "ERROR")
-#: Shortest stretch between gaps that is band-passed [samples] (sosfiltfilt's padding).
-_SHORTEST = 64
+#: Shortest stretch between gaps that is band-passed [samples] (sosfiltfilt's padding):
+#: the shortest window the accelerometer's parameters accept.
+_SHORTEST = MIN_WINDOW_SAMPLES
 #: The level of a window whose sensor sits near a node of every mode.
 NOT_ASSESSED = "NOT_ASSESSED"
 
