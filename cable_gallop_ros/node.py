@@ -27,9 +27,11 @@ callbacks.
 
 Every decision (averages, margins, levels, what to publish and when, the status
 texts) is made in the ROS-free core; this module adapts messages, parameters and
-timers, and runs the accelerometer windows' analysis on one worker thread (a window
-is cut, its samples and mean wind fixed, in the callback of the sample that completes
-it; the worker's result is published from the executor thread). Parameters follow
+timers, takes the sensors' messages itself every ``sensor_poll_period`` (their
+subscriptions on a second node that no executor spins: hundreds of them would weigh on
+every executor turn), and runs the accelerometer windows' analysis on one worker thread
+(a window is cut, its samples and mean wind fixed, when the sample that completes it is
+taken; the worker's result is published from the executor thread). Parameters follow
 ros2/demos: declared with descriptors from the one schema (:mod:`parameters`), a change
 validated in the on-set callback and applied in the post-set callback. Nothing in the
 package imports this module.
@@ -418,7 +420,6 @@ class GallopMonitorNode(Node):
         """The sensors' subscriptions (raw CDR: decoded here by their kind, recorded as
         received) and the analysis worker with its bounded queue."""
         self._sensor_subscriptions = []
-        self._sensor_subscription = {}  # by sensor key
         self._sensor_topics: dict[str, str] = {}
         self._worker = None
         if not self._health:
@@ -455,7 +456,6 @@ class GallopMonitorNode(Node):
                                      f"{entry.topic!r} is not a valid topic name: "
                                      f"{reason}") from None
             self._sensor_subscriptions.append((entry, subscription))
-            self._sensor_subscription[entry.key] = subscription
             self._sensor_topics[entry.key] = subscription.topic_name
         self._intake = SlicedWork(self, INTAKE_SLICE_SECONDS)
         self._intake_running = False
