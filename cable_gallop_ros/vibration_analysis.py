@@ -43,6 +43,7 @@ from .model_file import PrecomputedModel
 from .monitor import MonitorSettings, pairing_settings
 from .pairing import WindPairing
 from .precompute import config_from_model
+from .sensors.accelerometer import MIN_WINDOW_SAMPLES
 from .sensors.load_cell import (
     ForceComparison,
     ForceWindow,
@@ -412,8 +413,7 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
         position, axis_map: sensor s/l and axis map; default: the bag's recipe (a real
             recording must give them).
         window, step: analysis window and the time between windows [s]; default
-            ``longest_window`` (three hours) or the whole record if shorter; step =
-            window.
+            ``longest_window`` (3 h) or the whole record if shorter; step = window.
         output_rate: rate of the analysed samples [Hz] (boxcar decimation of the input).
         speed_topic, direction_topic: the wind (default: the topics ending in
             wind/speed and wind/direction; none: frequencies and tension only).
@@ -454,6 +454,9 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     record = (int(stamps[-1]) - int(stamps[0])) / NS_PER_S
     if window is None:
         window = min(longest_window, math.floor(record * output_rate) / output_rate)
+    if window * output_rate < MIN_WINDOW_SAMPLES:
+        raise InputError(f"window {window:g} s holds fewer than {MIN_WINDOW_SAMPLES} samples at "
+                         f"{output_rate:g} Hz: give a longer --window or a higher --output-rate")
     settings = HealthSettings(
         position=float(position), axis_map=axis_map,
         accumulator=AccumulatorSettings(rate=rate, output_rate=output_rate, window=window,

@@ -41,8 +41,10 @@ BEFORE = (
      'nominal sample rate'),
     ('accelerometer.output_rate', float, 2.0, 'Hz', 0.01, 1000.0,
      'rate of the analysed samples (boxcar bins; at most rate)'),
+    # (the least analysed samples rose from 16 to 64 later: a shorter window had never
+    # been analysed, sensors.accelerometer.MIN_WINDOW_SAMPLES)
     ('accelerometer.window', float, 10800.0, 's', 8.0, 604800.0,
-     'analysis window (3 h: see doc/vibration.md on window lengths; at least 16 '
+     'analysis window (3 h: see doc/vibration.md on window lengths; at least 64 '
      'analysed samples)'),
     ('accelerometer.step', float, 600.0, 's', 1.0, 604800.0,
      'time between analysis windows'),

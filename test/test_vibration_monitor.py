@@ -171,6 +171,10 @@ def _bag_without_recipe(path: Path, imu: bool = True) -> Path:
       "0.2", "--axis-map", "+a1,+a2,+a3", "--window", "40", "--step", "0"], "step must be"),
     (["--cable", "package://cable_gallop_ros/config/cables/seed_2c.yaml", "--position",
       "0.2", "--axis-map", "+a1,+a2,+a3", "--window", "1000"], "longer than the record"),
+    # 18 samples at 2 Hz: the analysis's band-pass cannot take them (it failed with a
+    # traceback before)
+    (["--cable", "package://cable_gallop_ros/config/cables/seed_2c.yaml", "--position",
+      "0.2", "--axis-map", "+a1,+a2,+a3", "--window", "9"], "fewer than 64 samples"),
 ])
 def test_identify_refuses_bad_input_in_one_line(tmp_path, args, message):
     bag = _bag_without_recipe(tmp_path / "real.mcap")
