@@ -457,8 +457,7 @@ class GallopMonitorNode(Node):
                                      f"{reason}") from None
             self._sensor_subscriptions.append((entry, subscription))
             self._sensor_topics[entry.key] = subscription.topic_name
-        self._intake = SlicedWork(self, INTAKE_SLICE_SECONDS)
-        self._intake_running = False
+        self._intake = SlicedWork(self, INTAKE_SLICE_SECONDS)  # the intake's turn alone
         self.create_timer(p["sensor_poll_period"], self._take_sensor_messages,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Windows go to one worker thread, in the order they were cut; results come back
@@ -522,22 +521,18 @@ class GallopMonitorNode(Node):
         """Every sensor_poll_period: the messages queued on the sensor inputs, taken in
         slices between the other callbacks (a wind input waits one slice at most). A
         turn still running when the next is due is not doubled."""
-        if not self._intake_running:
-            self._intake_running = True
+        if not self._intake.pending:
             self._intake.queue(self._sensor_intake())
 
     def _sensor_intake(self) -> Iterator[None]:
         """Each sensor input's queue in turn, a message per step, until empty."""
-        try:
-            for entry, subscription in self._sensor_subscriptions:
-                key, kind = entry.key, subscription.msg_type
-                with subscription.handle:
-                    take = subscription.handle.take_message
-                    while (taken := take(kind, True)):
-                        self._handle_sensor(entry, key, taken[0], taken[1], subscription)
-                        yield
-        finally:
-            self._intake_running = False
+        for entry, subscription in self._sensor_subscriptions:
+            key, kind = entry.key, subscription.msg_type
+            with subscription.handle:
+                take = subscription.handle.take_message
+                while (taken := take(kind, True)):
+                    self._handle_sensor(entry, key, taken[0], taken[1], subscription)
+                    yield
 
     def _handle_sensor(self, entry, key: str, data: bytes, info: dict, subscription) -> None:
         """One message of the sensor ``entry`` (its key ``<stay>/<sensor>``)."""

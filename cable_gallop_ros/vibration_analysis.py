@@ -43,7 +43,7 @@ from .model_file import PrecomputedModel
 from .monitor import MonitorSettings, pairing_settings
 from .pairing import WindPairing
 from .precompute import config_from_model
-from .sensors.accelerometer import MIN_WINDOW_SAMPLES
+from .sensors.accelerometer import window_problem
 from .sensors.load_cell import (
     ForceComparison,
     ForceWindow,
@@ -454,9 +454,9 @@ def identify_bag(path: str | Path, config: CableConfig | None, *, stay: str | No
     record = (int(stamps[-1]) - int(stamps[0])) / NS_PER_S
     if window is None:
         window = min(longest_window, math.floor(record * output_rate) / output_rate)
-    if window * output_rate < MIN_WINDOW_SAMPLES:
-        raise InputError(f"window {window:g} s holds fewer than {MIN_WINDOW_SAMPLES} samples at "
-                         f"{output_rate:g} Hz: give a longer --window or a higher --output-rate")
+    if short := window_problem(window, output_rate):
+        raise InputError(f"window {window:g} s {short}: give a longer --window or a higher "
+                         "--output-rate")
     settings = HealthSettings(
         position=float(position), axis_map=axis_map,
         accumulator=AccumulatorSettings(rate=rate, output_rate=output_rate, window=window,

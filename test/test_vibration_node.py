@@ -556,8 +556,10 @@ def test_a_live_node_takes_eight_accelerometers_at_100_hz_and_its_replay_agrees(
         values = statuses[f"gallop_monitor: {name} vibration"]
         assert int(values["lost (sequence gaps)"]) == missing_inside, (name, values)
         assert int(values["accepted samples"]) == len(got)
-    (transport,) = [{kv.key: kv.value for kv in s.values} for a in diagnostics[-2:]
-                    for s in a.status if s.name == "gallop_monitor: input transport"][-1:]
+    # the node's own statuses go out on the steady timer, not into the recording: the
+    # last one received, a second or more after the last sample
+    transport = [{kv.key: kv.value for kv in s.values} for a in diagnostics
+                 for s in a.status if s.name == "gallop_monitor: input transport"][-1]
     assert int(transport["received accelerometer messages"]) == sum(map(len, received.values()))
     live = health_messages(recording)
     assert sum(1 for topic, _, _ in live if topic.endswith("/amplitude_ratio")) >= 2 * len(names)

@@ -93,6 +93,14 @@ def axis_map_problem(text: str, label: str) -> str | None:
 MIN_WINDOW_SAMPLES = 64
 
 
+def window_problem(window: float, output_rate: float) -> str | None:
+    """Why a window of ``window`` s analysed at ``output_rate`` Hz is too short, or None."""
+    if window * output_rate < MIN_WINDOW_SAMPLES:
+        return (f"holds fewer than {MIN_WINDOW_SAMPLES} samples at output_rate "
+                f"{output_rate!r} Hz (the shortest record the analysis band-passes)")
+    return None
+
+
 def problems(label: str, a: dict) -> list[str]:
     """The problems of one accelerometer's values (``label``: ``stays.<stay>.<prefix>``):
     its axis map, its output rate against its rate, a window of fewer than
@@ -104,10 +112,8 @@ def problems(label: str, a: dict) -> list[str]:
     if a["output_rate"] > a["rate"]:
         found.append(f"{label}output_rate = {a['output_rate']!r} must not exceed "
                      f"{label}rate = {a['rate']!r}")
-    if a["window"] * a["output_rate"] < MIN_WINDOW_SAMPLES:
-        found.append(f"{label}window = {a['window']!r} s holds fewer than "
-                     f"{MIN_WINDOW_SAMPLES} samples at output_rate {a['output_rate']!r} Hz "
-                     "(the shortest record the analysis band-passes)")
+    if short := window_problem(a["window"], a["output_rate"]):
+        found.append(f"{label}window = {a['window']!r} s {short}")
     return found
 
 
